@@ -1,0 +1,527 @@
+"""The lab's experiments, each one reproducible: what to run, and what to measure.
+
+An experiment has two halves, so that the grader can run them in different
+processes:
+
+* :meth:`Experiment.drive` runs the student's code (``lab``) on a fresh
+  episode; it is all that runs in the controller's process;
+* :meth:`Experiment.measure` turns a ground-truth :class:`~forcelab.sim.Trace`
+  into figures (floats). The grader calls it on its own replay of the run.
+
+:meth:`Experiment.run` does both in this process: that is what the notebooks
+use, so a student measures exactly what the grader measures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from forcelab import metrics, scene, sim, tasks
+
+DT = 0.002  # [s] the scene's timestep; the lab's functions take it as ``dt``
+
+
+@dataclasses.dataclass
+class Lab:
+    """The student's code, whatever of it exists (``None`` where missing)."""
+
+    compute_jacobian: Callable | None = None
+    ImpedanceController: type | None = None
+    run_impedance_control: Callable | None = None
+    ForceController: type | None = None
+    run_force_control: Callable | None = None
+    surface_following: Callable | None = None
+
+    @classmethod
+    def from_namespace(cls, namespace: dict) -> Lab:
+        """From a dict such as a notebook's ``globals()``."""
+        return cls(**{field.name: namespace.get(field.name) for field in dataclasses.fields(cls)})
+
+    @classmethod
+    def from_modules(cls) -> Lab:
+        """From the modules ``impedance_controller``, ``force_controller``, ``surface_following`` on ``sys.path``."""
+        namespace = {}
+        for module_name in ("impedance_controller", "force_controller", "surface_following"):
+            try:
+                module = importlib.import_module(module_name)
+            except ImportError:
+                continue
+            namespace.update(vars(module))
+        return cls.from_namespace(namespace)
+
+
+@dataclasses.dataclass
+class Result:
+    figures: dict[str, float]
+    trace: sim.Trace
+    returned: object
+
+
+class Experiment:
+    """Base class; subclasses are dataclasses of their parameters."""
+
+    kind = "experiment"
+
+    @property
+    def episode(self) -> sim.Episode:
+        return sim.Episode()
+
+    @property
+    def max_steps(self) -> int:
+        return 20_000
+
+    def drive(self, lab: Lab, model: mujoco.MjModel, data: mujoco.MjData):
+        raise NotImplementedError
+
+    def measure(self, trace: sim.Trace, model: mujoco.MjModel, data: mujoco.MjData) -> dict[str, float]:
+        raise NotImplementedError
+
+    def run(self, lab: Lab) -> Result:
+        """Drive and measure in this process (the notebooks' way)."""
+        run = sim.record_run(self.episode, lambda model, data: self.drive(lab, model, data), self.max_steps)
+        model, data = sim.start(self.episode)
+        return Result(self.measure(run.trace, model, data), run.trace, run.returned)
+
+    def spec(self) -> dict:
+        """JSON-able description: ``make(spec)`` rebuilds the experiment."""
+        return {"kind": self.kind, "params": dataclasses.asdict(self)}
+
+
+def _impedance_controller(lab: Lab, model, data, gains):
+    controller = lab.ImpedanceController(model, data, model.body(scene.EE_BODY).id)
+    if gains is not None:
+        controller.set_impedance(*gains)
+    return controller
+
+
+def _force_controller(lab: Lab, model, data, axis="z", overrides=None):
+    ids = scene.ids(model)
+    controller = lab.ForceController(model, data, ids["ee_body"], ids["force_sensor"])
+    controller.set_force_axis(axis)
+    for name, value in (overrides or {}).items():
+        setattr(controller, name, value)
+    return controller
+
+
+def _hold(controller, model, data, x_des, quat_des, steps):
+    for _ in range(steps):
+        data.ctrl[:] = controller.compute_torques(x_des, quat_des)
+        mujoco.mj_step(model, data)
+
+
+def _settled(trace: sim.Trace, seconds: float) -> slice:
+    return metrics.window_from_end(trace, seconds)
+
+
+@dataclasses.dataclass
+class Hold(Experiment):
+    """Hold the home pose with the impedance controller, from home plus ``start_offset`` [rad]."""
+
+    start_offset: tuple[float, ...] | None = None
+    duration: float = 2.0  # [s]
+    gains: tuple[float, float, float, float] | None = None  # (K_pos, K_ori, D_pos, D_ori); None: the controller's own
+    variant: dict | None = None
+    kind = "hold"
+
+    @property
+    def episode(self):
+        variant = dict(self.variant or {})
+        if self.start_offset is not None:
+            variant["home_offset"] = self.start_offset
+        return sim.Episode(variant=scene.SceneVariant.from_dict(variant))
+
+    def drive(self, lab, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        controller = _impedance_controller(lab, model, data, self.gains)
+        _hold(controller, model, data, x_home, quat_home, int(round(self.duration / DT)))
+
+    def measure(self, trace, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        end = _settled(trace, 0.05)
+        q_home = model.key(scene.HOME_KEY).qpos
+        return {
+            "position_drift": float(metrics.position_error(trace, x_home, rows=end).mean()),  # [m]
+            "orientation_drift": float(metrics.orientation_drift(trace, quat_home, rows=end).mean()),  # [rad]
+            "posture_error": float(np.linalg.norm(trace.qpos[-1] - q_home)),  # [rad]
+            "max_position_error": float(metrics.position_error(trace, x_home).max()),  # [m]
+            "torque_excess": metrics.torque_limit_excess(trace, model.actuator_ctrlrange),  # [N·m]
+        }
+
+
+@dataclasses.dataclass
+class StaticPush(Experiment):
+    """Hold home while a constant force [N] (or torque [N·m]) pushes the tip; measure the deflection.
+
+    ``axis`` 0-2 is a force along world x, y, z; 3-5 a torque about them.
+    """
+
+    axis: int = 0
+    load: float = 5.0
+    gains: tuple[float, float, float, float] | None = None
+    duration: float = 2.0
+    variant: dict | None = None
+    kind = "static_push"
+
+    @property
+    def episode(self):
+        wrench = np.zeros(6)
+        wrench[self.axis] = self.load
+        return sim.Episode(
+            variant=scene.SceneVariant.from_dict(self.variant),
+            tip_force=tuple(wrench[:3]) if self.axis < 3 else None,
+            tip_torque=tuple(wrench[3:]) if self.axis >= 3 else None,
+        )
+
+    def drive(self, lab, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        controller = _impedance_controller(lab, model, data, self.gains)
+        _hold(controller, model, data, x_home, quat_home, int(round(self.duration / DT)))
+
+    def measure(self, trace, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        end = _settled(trace, 0.1)
+        if self.axis < 3:
+            deflection = trace.tip_pos[end, self.axis].mean() - x_home[self.axis]  # [m]
+            off_axis = np.delete(trace.tip_pos[end].mean(axis=0) - x_home, self.axis)
+        else:
+            rotvec = np.array([_rotation_vector(quat_home, q) for q in trace.tip_quat[end]]).mean(axis=0)
+            deflection = rotvec[self.axis - 3]  # [rad]
+            off_axis = np.delete(rotvec, self.axis - 3)
+        speed = np.abs(np.diff(trace.tip_pos[end], axis=0)).max() / DT if len(trace) > 2 else np.inf
+        stiffness = self.load / deflection if abs(deflection) > 1e-12 else float("inf")
+        return {
+            "deflection": float(deflection),
+            "stiffness": float(stiffness),  # [N/m] or [N·m/rad]
+            "off_axis": float(np.linalg.norm(off_axis)),
+            "final_speed": float(speed),  # [m/s] still moving at the end?
+        }
+
+
+HOLD_STIFFNESS = 2000.0  # [N/m] of the lab's own pose hold (used where the student's controller must not matter)
+
+
+def hold_pose_torques(model, data, x_des, quat_des) -> np.ndarray:
+    """Torques (nu,) [N·m] of a plain stiff Cartesian PD with gravity compensation: the lab's own arm holder.
+
+    Used by experiments that test something else than the student's
+    controller (the sensor conversion): it keeps the arm where the test needs it.
+    """
+    ee = model.body(scene.EE_BODY).id
+    jac_pos, jac_rot = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacBody(model, data, jac_pos, jac_rot, ee)
+    J = np.vstack([jac_pos, jac_rot])
+    error = np.concatenate([x_des - data.xpos[ee], _rotation_vector(data.xquat[ee], quat_des)])
+    stiffness = np.array([HOLD_STIFFNESS] * 3 + [100.0] * 3)
+    damping = np.array([150.0] * 3 + [10.0] * 3)
+    tau = J.T @ (stiffness * error - damping * (J @ data.qvel)) + data.qfrc_bias - 5.0 * data.qvel
+    return np.clip(tau, *model.actuator_ctrlrange.T)
+
+
+def _rotation_vector(quat_from, quat_to) -> np.ndarray:
+    """World-axes rotation vector [rad] from ``quat_from`` to ``quat_to``."""
+    local = np.zeros(3)
+    mujoco.mju_subQuat(local, np.asarray(quat_to, float), np.asarray(quat_from, float))
+    R_from = np.zeros(9)
+    mujoco.mju_quat2Mat(R_from, np.asarray(quat_from, float))
+    return R_from.reshape(3, 3) @ local
+
+
+@dataclasses.dataclass
+class StepResponse(Experiment):
+    """Step the set-point ``step`` [m] along x from home and watch the tip settle (damping)."""
+
+    step: float = 0.01
+    gains: tuple[float, float, float, float] | None = None
+    duration: float = 1.5
+    kind = "step_response"
+
+    def drive(self, lab, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        controller = _impedance_controller(lab, model, data, self.gains)
+        _hold(controller, model, data, x_home + np.array([self.step, 0, 0]), quat_home, int(round(self.duration / DT)))
+
+    def measure(self, trace, model, data):
+        x_home, _ = tasks.home_pose(model, data)
+        travel = trace.tip_pos[:, 0] - x_home[0]
+        end = _settled(trace, 0.1)
+        return {
+            "overshoot": float(max(0.0, travel.max() - self.step) / self.step),  # [-] fraction of the step
+            "final_error": float(abs(travel[end].mean() - self.step)),  # [m]
+            "rise_time": float(trace.time[np.argmax(travel >= 0.9 * self.step)] - trace.time[0])
+            if (travel >= 0.9 * self.step).any()
+            else float("inf"),
+        }
+
+
+@dataclasses.dataclass
+class NullspacePosture(Experiment):
+    """Start with the elbow moved in the nullspace (tip in place); the posture should return, the tip stay."""
+
+    offset: float = 0.3  # [rad] size of the nullspace joint offset
+    duration: float = 3.0
+    kind = "nullspace_posture"
+
+    @property
+    def episode(self):
+        return sim.Episode(variant=scene.SceneVariant(home_offset=tuple(nullspace_offset(self.offset))))
+
+    def drive(self, lab, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        controller = _impedance_controller(lab, model, data, None)
+        _hold(controller, model, data, x_home, quat_home, int(round(self.duration / DT)))
+
+    def measure(self, trace, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        q_home = model.key(scene.HOME_KEY).qpos
+        start_error = float(np.linalg.norm(trace.qpos[0] - q_home))
+        return {
+            "posture_error_start": start_error,  # [rad]
+            "posture_error_end": float(np.linalg.norm(trace.qpos[-1] - q_home)),  # [rad]
+            "tip_motion": float(metrics.position_error(trace, x_home).max()),  # [m]
+        }
+
+
+def nullspace_offset(size: float) -> np.ndarray:
+    """(nv,) [rad] joint offset of norm ``size`` along the home posture's nullspace direction.
+
+    The tip stays put to first order.
+    """
+    model, data = scene.make_scene()
+    jac_pos, jac_rot = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacBody(model, data, jac_pos, jac_rot, model.body(scene.EE_BODY).id)
+    _, _, vt = np.linalg.svd(np.vstack([jac_pos, jac_rot]))
+    direction = vt[-1] * np.sign(vt[-1][np.argmax(np.abs(vt[-1]))])
+    return size * direction
+
+
+@dataclasses.dataclass
+class Step4Contact(Experiment):
+    """Step 4: the student's ``run_impedance_control`` along the Step 4 waypoints, one stiffness setting."""
+
+    gains: tuple[float, float, float, float] = (200.0, 20.0, 40.0, 4.0)
+    duration_per_point: float = 1.0
+    variant: dict | None = None
+    kind = "step4_contact"
+
+    @property
+    def episode(self):
+        return sim.Episode(variant=scene.SceneVariant.from_dict(self.variant))
+
+    @property
+    def max_steps(self):
+        return int(round(4 * self.duration_per_point / DT)) + 10
+
+    def drive(self, lab, model, data):
+        _, quat_home = tasks.home_pose(model, data)
+        controller = _impedance_controller(lab, model, data, self.gains)
+        return lab.run_impedance_control(
+            controller, tasks.step4_waypoints(model, data), quat_home, duration_per_point=self.duration_per_point, dt=DT
+        )
+
+    def measure(self, trace, model, data):
+        per_point = int(round(self.duration_per_point / DT))
+        press = slice(2 * per_point, 3 * per_point)
+        steady = slice(3 * per_point - int(round(0.2 / DT)), 3 * per_point)
+        force = trace.normal_force
+        z_press = tasks.step4_waypoints(model, data)[2][2]
+        penetration = scene.contact_height(model, data) - z_press  # [m] commanded
+        return {
+            "peak_force": float(force.max()) if len(force) else 0.0,  # [N]
+            "press_peak_force": float(force[press].max()) if len(force[press]) else 0.0,
+            "steady_force": float(force[steady].mean()) if len(force[steady]) else 0.0,  # [N]
+            "expected_steady_force": float(self.gains[0] * penetration),  # [N] K x commanded penetration
+            "lifted_off": float(force[-int(round(0.2 / DT)) :].max() < 1e-6) if len(force) else 0.0,
+            "torque_excess": metrics.torque_limit_excess(trace, model.actuator_ctrlrange),
+            "steps": float(len(trace)),
+        }
+
+
+@dataclasses.dataclass
+class ForceRegulation(Experiment):
+    """Step 5: push on the table below home with ``force`` [N] for ``duration`` [s].
+
+    ``bias`` [N] adds an unmodelled constant joint torque equal to J^T [0, 0, bias]
+    at home (a payload the controller does not know about, pulling up).
+    ``overrides`` sets controller attributes (e.g. ``{"K_i": 0.0}``).
+    ``use_run_function`` drives with the student's ``run_force_control``
+    instead of calling ``compute_torques`` every step.
+    """
+
+    force: float = tasks.STEP5_FORCE
+    duration: float = 3.0
+    bias: float = 0.0
+    overrides: dict | None = None
+    use_run_function: bool = False
+    variant: dict | None = None
+    kind = "force_regulation"
+
+    @property
+    def episode(self):
+        variant = scene.SceneVariant.from_dict(self.variant)
+        bias = None
+        if self.bias:
+            bias = tuple(tasks.tip_load_as_joint_torque(variant, np.array([0.0, 0.0, self.bias])))
+        return sim.Episode(variant=variant, joint_torque_bias=bias)
+
+    @property
+    def max_steps(self):
+        return int(round(self.duration / DT)) + 10
+
+    def drive(self, lab, model, data):
+        controller = _force_controller(lab, model, data, "z", self.overrides)
+        x_des, quat_des, F_des = tasks.step5_setpoint(model, data, self.force)
+        if self.use_run_function:
+            return lab.run_force_control(controller, x_des, quat_des, F_des, duration=self.duration, dt=DT)
+        for _ in range(int(round(self.duration / DT))):
+            data.ctrl[:] = controller.compute_torques(x_des, quat_des, F_des, DT)
+            mujoco.mj_step(model, data)
+        return None
+
+    def measure(self, trace, model, data):
+        x_des, quat_des, _ = tasks.step5_setpoint(model, data, self.force)
+        first = metrics.first_contact_index(trace)
+        if first is None:
+            return {"contact": 0.0, "steady_state_error": float("inf"), "first_contact_time": float("inf")}
+        after = slice(first, None)
+        peak_window = slice(first, first + int(round(0.3 / DT)))
+        mean, std = metrics.steady_normal_force(trace, 0.5)
+        return {
+            "contact": 1.0,
+            "first_contact_time": float(trace.time[first] - trace.time[0]),  # [s]
+            "peak_force": metrics.peak_normal_force(trace, peak_window.start, peak_window.stop),  # [N]
+            "steady_force": mean,  # [N]
+            "steady_state_error": abs(mean - self.force),  # [N]
+            "steady_std": std,  # [N]
+            "settling_time": metrics.settling_time(trace, self.force, 0.05 * self.force, first),  # [s]
+            # after the first-contact transient (0.3 s)
+            "overshoot": max(0.0, metrics.peak_normal_force(trace, peak_window.stop) - self.force) / self.force,
+            "contact_kept": metrics.contact_kept_fraction(trace, first),
+            "xy_drift": float(metrics.position_error(trace, x_des, axes=(0, 1), rows=after).max()),  # [m]
+            "orientation_drift": float(metrics.orientation_drift(trace, quat_des, rows=after).max()),  # [rad]
+            "torque_excess": metrics.torque_limit_excess(trace, model.actuator_ctrlrange),
+        }
+
+
+@dataclasses.dataclass
+class SensorReading(Experiment):
+    """``get_measured_force`` against ground truth, the arm held still by a joint-space PD (not the student's).
+
+    ``tip_force`` / ``tip_torque`` load the tip from outside; ``press`` [N]
+    makes the arm push down on the table with about that force.
+    """
+
+    tip_force: tuple[float, float, float] | None = None
+    tip_torque: tuple[float, float, float] | None = None
+    press: float = 0.0
+    duration: float = 1.0
+    variant: dict | None = None
+    kind = "sensor_reading"
+
+    @property
+    def episode(self):
+        return sim.Episode(
+            variant=scene.SceneVariant.from_dict(self.variant), tip_force=self.tip_force, tip_torque=self.tip_torque
+        )
+
+    def drive(self, lab, model, data):
+        ids = scene.ids(model)
+        controller = lab.ForceController(model, data, ids["ee_body"], ids["force_sensor"])
+        x_hold, quat_hold = tasks.home_pose(model, data)
+        if self.press:  # hold a point below the surface: a stiff spring presses with about `press` newtons
+            x_hold[2] = scene.contact_height(model, data) - self.press / HOLD_STIFFNESS
+        readings = []
+        for _ in range(int(round(self.duration / DT))):
+            data.ctrl[:] = hold_pose_torques(model, data, x_hold, quat_hold)
+            mujoco.mj_step(model, data)
+            readings.append(np.asarray(controller.get_measured_force(), dtype=float).reshape(-1)[:6])
+        return {"measured": np.array(readings)}
+
+    def measure(self, trace, model, data):
+        end = _settled(trace, 0.1)
+        f_true = trace.contact_force[end].mean(axis=0)
+        if self.tip_force is not None:
+            f_true = f_true - np.asarray(self.tip_force)  # the robot resists the external push
+        t_true = -np.asarray(self.tip_torque) if self.tip_torque is not None else np.zeros(3)
+        return {"f_true_" + a: float(v) for a, v in zip("xyz", f_true)} | {
+            "t_true_" + a: float(v) for a, v in zip("xyz", t_true)
+        }
+
+
+@dataclasses.dataclass
+class SurfaceFollow(Experiment):
+    """Step 6: the student's ``surface_following`` on a circle of ``radius`` [m] round home + ``center_offset``."""
+
+    radius: float = tasks.STEP6_RADIUS
+    center_offset: tuple[float, float] = (0.0, 0.0)
+    force: float = tasks.STEP6_FORCE
+    variant: dict | None = None
+    kind = "surface_follow"
+
+    @property
+    def episode(self):
+        return sim.Episode(variant=scene.SceneVariant.from_dict(self.variant))
+
+    @property
+    def max_steps(self):
+        return int(round(20.0 / DT))
+
+    def center(self, model, data):
+        x_home, _ = tasks.home_pose(model, data)
+        return x_home[:2] + np.asarray(self.center_offset, dtype=float)
+
+    def drive(self, lab, model, data):
+        _, quat_home = tasks.home_pose(model, data)
+        controller = _force_controller(lab, model, data, "z")
+        path = tasks.circle_path(self.center(model, data), self.radius)
+        return lab.surface_following(controller, path, quat_home, self.force, dt=DT)
+
+    def measure(self, trace, model, data):
+        _, quat_home = tasks.home_pose(model, data)
+        first = metrics.first_contact_index(trace)
+        if first is None:
+            return {"contact": 0.0, "contact_kept": 0.0, "angle_swept": 0.0}
+        window = slice(min(len(trace) - 1, first + int(round(0.5 / DT))), None)
+        force = trace.normal_force[window]
+        radial = metrics.radial_error(trace, self.center(model, data), self.radius, rows=window)
+        return {
+            "contact": 1.0,
+            "contact_kept": metrics.contact_kept_fraction(trace, first),  # [-]
+            "force_mean": float(force.mean()),  # [N]
+            "force_std": float(force.std()),  # [N]
+            "radial_rms": float(np.sqrt(np.mean(radial**2))),  # [m]
+            "radial_max": float(np.abs(radial).max()),  # [m]
+            "angle_swept": metrics.angle_swept(trace, self.center(model, data), rows=window),  # [rad]
+            "orientation_drift": float(metrics.orientation_drift(trace, quat_home, rows=window).max()),  # [rad]
+            "duration": float(trace.time[-1] - trace.time[first]),  # [s]
+            "torque_excess": metrics.torque_limit_excess(trace, model.actuator_ctrlrange),
+        }
+
+
+KINDS = {
+    cls.kind: cls
+    for cls in (
+        Hold,
+        StaticPush,
+        StepResponse,
+        NullspacePosture,
+        Step4Contact,
+        ForceRegulation,
+        SensorReading,
+        SurfaceFollow,
+    )
+}
+
+
+def make(spec: dict) -> Experiment:
+    """Rebuild an experiment from :meth:`Experiment.spec`."""
+    cls = KINDS[spec["kind"]]
+    params = dict(spec.get("params") or {})
+    for name in ("gains", "start_offset", "center_offset", "tip_force", "tip_torque"):
+        if params.get(name) is not None:
+            params[name] = tuple(float(v) for v in params[name])
+    return cls(**params)

@@ -1,0 +1,209 @@
+"""Closed-loop runs that can be reproduced: episodes, recording and replay.
+
+An :class:`Episode` says everything a run starts from: the scene variant,
+the start posture and any constant disturbance. :func:`record_run` runs a
+controller (any function that calls ``mujoco.mj_step``) on a fresh episode
+and records, at every step, the torques it applied and the ground truth
+(tip pose, contact force from ``mj_contactForce``). MuJoCo is deterministic,
+so :func:`replay` of the recorded torques on the same episode reproduces the
+run exactly; the grader measures the replay in its own process and never
+trusts the state the controller's process reports.
+
+After ``mj_step`` MuJoCo's positions, contacts and sensors describe the state
+at the *start* of that step; a :class:`Trace` row is what ``data`` holds just
+after step k, i.e. what the controller sees when it computes step k + 1.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from forcelab import scene
+
+_MJ_STEP = mujoco.mj_step  # the real one, kept before anyone wraps it
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    """The start of a reproducible run."""
+
+    variant: scene.SceneVariant = scene.NOMINAL
+    joint_torque_bias: tuple[float, ...] | None = None  # [N·m] (nv,) unmodelled constant joint torques
+    tip_force: tuple[float, float, float] | None = None  # [N] constant external force at the tip, world
+    tip_torque: tuple[float, float, float] | None = None  # [N·m] constant external torque at the tip, world
+
+    def as_dict(self) -> dict:
+        return {
+            "variant": self.variant.as_dict(),
+            "joint_torque_bias": self.joint_torque_bias,
+            "tip_force": self.tip_force,
+            "tip_torque": self.tip_torque,
+        }
+
+    @classmethod
+    def from_dict(cls, values: dict | None) -> Episode:
+        values = dict(values or {})
+
+        def floats(key):
+            return None if values.get(key) is None else tuple(float(v) for v in values[key])
+
+        return cls(
+            variant=scene.SceneVariant.from_dict(values.get("variant")),
+            joint_torque_bias=floats("joint_torque_bias"),
+            tip_force=floats("tip_force"),
+            tip_torque=floats("tip_torque"),
+        )
+
+
+def start(episode: Episode | None = None) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """A fresh model and data at the episode's start state, disturbances applied."""
+    episode = episode or Episode()
+    model, data = scene.make_scene(episode.variant)
+    if episode.joint_torque_bias is not None:
+        data.qfrc_applied[:] = episode.joint_torque_bias
+    if episode.tip_force is not None or episode.tip_torque is not None:
+        scene.apply_tip_wrench(model, data, episode.tip_force or np.zeros(3), episode.tip_torque)
+    return model, data
+
+
+@dataclasses.dataclass
+class Trace:
+    """Ground truth of a run, one row per ``mj_step``; see the module docstring for the timing."""
+
+    time: np.ndarray  # (N,) [s]
+    qpos: np.ndarray  # (N, nq) [rad]
+    tip_pos: np.ndarray  # (N, 3) [m] end_effector origin, world
+    tip_quat: np.ndarray  # (N, 4) [w, x, y, z]
+    contact_force: np.ndarray  # (N, 3) [N] force the tip applies on the table, world (pushing down: z < 0)
+    n_contacts: np.ndarray  # (N,) tip-table contacts
+    ctrl: np.ndarray  # (N, nu) [N·m] torques applied during the step (after MuJoCo's clamping to ctrlrange)
+    ctrl_requested: np.ndarray  # (N, nu) [N·m] what the controller wrote into data.ctrl
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    @property
+    def normal_force(self) -> np.ndarray:
+        """(N,) [N] how hard the tip pushes on the table (positive)."""
+        return -self.contact_force[:, 2]
+
+
+class Recorder:
+    """Appends one row of ground truth per step; :meth:`trace` makes the arrays."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
+        self.model, self.data = model, data
+        self.ee = model.body(scene.EE_BODY).id
+        self.rows: list[tuple] = []
+        lo, hi = model.actuator_ctrlrange.T
+        self._limited = model.actuator_ctrllimited.astype(bool)
+        self._lo, self._hi = lo, hi
+
+    def sample(self, ctrl_requested: np.ndarray) -> None:
+        data = self.data
+        force, count = scene.tip_contact_force(self.model, data)
+        applied = np.where(self._limited, np.clip(ctrl_requested, self._lo, self._hi), ctrl_requested)
+        self.rows.append(
+            (
+                data.time,
+                data.qpos.copy(),
+                data.xpos[self.ee].copy(),
+                data.xquat[self.ee].copy(),
+                force,
+                count,
+                applied,
+                ctrl_requested,
+            )
+        )
+
+    def trace(self) -> Trace:
+        nq, nu = self.model.nq, self.model.nu
+        if not self.rows:
+            empty = np.zeros((0,))
+            return Trace(
+                empty,
+                np.zeros((0, nq)),
+                np.zeros((0, 3)),
+                np.zeros((0, 4)),
+                np.zeros((0, 3)),
+                np.zeros((0,), int),
+                np.zeros((0, nu)),
+                np.zeros((0, nu)),
+            )
+        columns = list(zip(*self.rows))
+        return Trace(*(np.array(column) for column in columns))
+
+
+@contextlib.contextmanager
+def recording(model: mujoco.MjModel, data: mujoco.MjData, recorder: Recorder, max_steps: int | None = None):
+    """Within the block, every ``mujoco.mj_step(model, data)`` on this ``data`` is recorded.
+
+    Steps of any other MjData pass through unrecorded. After ``max_steps``
+    recorded steps a :class:`StepLimitExceeded` is raised.
+    """
+    original = mujoco.mj_step
+
+    def mj_step(m, d, nstep=1):
+        if d is not data:
+            return original(m, d, nstep)
+        for _ in range(int(nstep)):
+            if max_steps is not None and len(recorder.rows) >= max_steps:
+                raise StepLimitExceeded(f"more than {max_steps} simulation steps")
+            requested = np.array(d.ctrl, dtype=float)
+            _MJ_STEP(model, d)
+            recorder.sample(requested)
+
+    mujoco.mj_step = mj_step
+    try:
+        yield recorder
+    finally:
+        mujoco.mj_step = original
+
+
+class StepLimitExceeded(RuntimeError):
+    """A run asked for more simulation steps than it was allowed."""
+
+
+@dataclasses.dataclass
+class Run:
+    trace: Trace
+    returned: object  # what the driving function returned
+    final_qpos: np.ndarray
+
+
+def record_run(
+    episode: Episode | None, drive: Callable[[mujoco.MjModel, mujoco.MjData], object], max_steps: int | None = None
+) -> Run:
+    """Start ``episode``, call ``drive(model, data)`` and record every step it takes."""
+    model, data = start(episode)
+    recorder = Recorder(model, data)
+    with recording(model, data, recorder, max_steps):
+        returned = drive(model, data)
+    return Run(recorder.trace(), returned, data.qpos.copy())
+
+
+def drive_torques(compute_torques: Callable[[], np.ndarray], steps: int):
+    """A ``drive`` for :func:`record_run`: ``steps`` times, write ``compute_torques()`` into ctrl and step."""
+
+    def drive(model, data):
+        for _ in range(steps):
+            data.ctrl[:] = compute_torques()
+            mujoco.mj_step(model, data)
+
+    return drive
+
+
+def replay(episode: Episode | None, ctrl_requested: np.ndarray) -> tuple[Trace, np.ndarray]:
+    """Re-run ``episode`` applying the recorded torques (N, nu); returns the trace and the final qpos."""
+    model, data = start(episode)
+    recorder = Recorder(model, data)
+    for row in np.asarray(ctrl_requested, dtype=float):
+        data.ctrl[:] = row
+        _MJ_STEP(model, data)
+        recorder.sample(row)
+    return recorder.trace(), data.qpos.copy()
