@@ -8,7 +8,15 @@ The package holds what every notebook and the grader share: the scene
 ``grader`` package, which students do not need.
 """
 
-from forcelab.export import use_student_code
+import os
+import sys
+
+# Headless Linux (CI, a server, a laptop without a display): render with EGL on the CPU.
+# It must be decided before the first `import mujoco`, so import forcelab first.
+if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+from forcelab.export import use_student_code  # noqa: E402
 
 __all__ = ["use_student_code"]
 __version__ = "0.1.0"

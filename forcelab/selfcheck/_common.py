@@ -1,0 +1,55 @@
+"""What every self-check module shares: running named checks and reporting them."""
+
+from __future__ import annotations
+
+import traceback
+from collections.abc import Callable
+
+import numpy as np
+
+
+class SelfCheckFailed(AssertionError):
+    """At least one public self-check failed (the message lists which and why)."""
+
+
+class Report:
+    """Collects check results; :meth:`finish` prints them and raises if any failed."""
+
+    def __init__(self, title: str):
+        self.title = title
+        self.lines: list[tuple[bool, str, str]] = []
+
+    def check(self, name: str, condition: bool, message: str = "") -> bool:
+        self.lines.append((bool(condition), name, message))
+        return bool(condition)
+
+    def run(self, name: str, function: Callable[[], tuple[bool, str]]) -> bool:
+        """Run ``function() -> (ok, message)``; an exception is a failure with its last line as the reason."""
+        try:
+            ok, message = function()
+        except NotImplementedError:
+            ok, message = False, "not implemented yet (the stub still raises NotImplementedError)"
+        except Exception as error:  # noqa: BLE001 - a student's bug must become a readable line
+            last = traceback.format_exception_only(type(error), error)[-1].strip()
+            ok, message = False, f"raised {last}"
+        return self.check(name, ok, message)
+
+    def finish(self) -> None:
+        print(self.title)
+        for ok, name, message in self.lines:
+            mark = "PASS" if ok else "FAIL"
+            print(f"  [{mark}] {name}" + (f": {message}" if message else ""))
+        failed = [name for ok, name, _ in self.lines if not ok]
+        if failed:
+            raise SelfCheckFailed(f"{len(failed)} of {len(self.lines)} self-checks failed: " + ", ".join(failed))
+        print(f"  all {len(self.lines)} self-checks passed")
+
+
+def as_float_array(value, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``value`` as a finite float array of ``shape``; a ValueError that says what is wrong otherwise."""
+    array = np.asarray(value, dtype=float)
+    if array.shape != shape:
+        raise ValueError(f"{what} has shape {array.shape}, expected {shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{what} contains NaN or inf")
+    return array
