@@ -194,7 +194,9 @@ class StaticPush(Experiment):
             off_axis = np.delete(rotvec, self.axis - 3)
         speed = np.abs(np.diff(trace.tip_pos[end], axis=0)).max() / DT if len(trace) > 2 else np.inf
         stiffness = self.load / deflection if abs(deflection) > 1e-12 else float("inf")
+        q_home = model.key(scene.HOME_KEY).qpos
         return {
+            "posture_error": float(np.linalg.norm(trace.qpos[-1] - q_home)) if len(trace) else 0.0,  # [rad]
             "deflection": float(deflection),
             "stiffness": float(stiffness),  # [N/m] or [N·m/rad]
             "off_axis": float(np.linalg.norm(off_axis)),
@@ -276,13 +278,14 @@ class NullspacePosture(Experiment):
         _hold(controller, model, data, x_home, quat_home, int(round(self.duration / DT)))
 
     def measure(self, trace, model, data):
-        x_home, quat_home = tasks.home_pose(model, data)
+        x_home, _ = tasks.home_pose(model, data)
         q_home = model.key(scene.HOME_KEY).qpos
-        start_error = float(np.linalg.norm(trace.qpos[0] - q_home))
+        distance = metrics.position_error(trace, x_home)
         return {
-            "posture_error_start": start_error,  # [rad]
+            "posture_error_start": float(np.linalg.norm(trace.qpos[0] - q_home)),  # [rad]
             "posture_error_end": float(np.linalg.norm(trace.qpos[-1] - q_home)),  # [rad]
-            "tip_motion": float(metrics.position_error(trace, x_home).max()),  # [m]
+            "tip_excursion": float(distance.max() - distance[0]) if len(distance) else 0.0,  # [m] beyond the start
+            "tip_error_end": float(distance[-1]) if len(distance) else 0.0,  # [m]
         }
 
 

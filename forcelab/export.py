@@ -17,9 +17,12 @@ student's own code from an earlier one, and gives the grader what it grades.
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import io
 import json
 import re
 import sys
+import tokenize
 from pathlib import Path
 
 MODULES = ("impedance_controller", "force_controller", "surface_following")
@@ -68,6 +71,31 @@ def export_target(cell: dict) -> str | None:
     return target if isinstance(target, str) else None
 
 
+def _starts_statement(previous_lines: list[str]) -> bool:
+    """Whether the line after ``previous_lines`` starts a new statement.
+
+    It does not when it continues one: inside brackets, a string, or after a
+    backslash (``    != b`` or ``    % value`` in formatted code are not magics).
+    """
+    text = "".join(line + "\n" for line in previous_lines)
+    try:
+        for _ in tokenize.generate_tokens(io.StringIO(text).readline):
+            pass
+    except tokenize.TokenError:  # EOF inside brackets, a string or a backslash continuation
+        return False
+    except SyntaxError:  # code that does not tokenize: treat the line as a statement of its own
+        return True
+    return True
+
+
+def _is_magic(line: str, previous_lines: list[str]) -> bool:
+    """An IPython magic (``%matplotlib``) or shell line (``!pip``), as IPython reads it."""
+    stripped = line.strip()
+    if not stripped.startswith(("%", "!")) or stripped.startswith("!="):
+        return False
+    return _starts_statement(previous_lines)
+
+
 def exported_code(notebook: dict, strip_solution_markers: bool = True) -> dict[str, list[str]]:
     """{module: [cell code, ...]} for the export cells of one notebook.
 
@@ -82,7 +110,7 @@ def exported_code(notebook: dict, strip_solution_markers: bool = True) -> dict[s
         kept = []
         for line in cell_source(cell).splitlines():
             stripped = line.strip()
-            if EXPORT_MARKER.match(line) or stripped.startswith(("%", "!")):
+            if EXPORT_MARKER.match(line) or _is_magic(line, kept):
                 continue
             if strip_solution_markers and stripped in SOLUTION_MARKERS:
                 continue
@@ -124,6 +152,9 @@ def build_modules(
         path = out_dir / f"{module}.py"
         if not path.exists() or path.read_text(encoding="utf-8") != text:
             path.write_text(text, encoding="utf-8")
+            # A .pyc is trusted when the source's size and mtime (whole seconds) match: an edit
+            # within the same second that keeps the size would import the old code.
+            Path(importlib.util.cache_from_source(str(path))).unlink(missing_ok=True)
         written[module] = path
     return written
 
@@ -147,3 +178,56 @@ def use_student_code(notebook_dir: str | Path = ".", quiet: bool = False) -> dic
         for module in written:
             print(f"using your {module}.py (from the saved notebooks in {notebook_dir.name}/)")
     return written
+
+
+ANSWERS_MARKER = re.compile(r"^\s*#\s*forcelab:\s*answers\s*$")
+
+
+class AnswersError(ValueError):
+    """The analysis answers cannot be read (missing cell, not a literal, ...)."""
+
+
+def answers_cell(notebook: dict) -> dict | None:
+    """The analysis notebook's answer cell (marker line or ``{"forcelab": {"answers": true}}`` metadata)."""
+    found = None
+    for cell in notebook["cells"]:
+        if cell.get("cell_type") != "code":
+            continue
+        lines = cell_source(cell).splitlines()
+        marked = bool(lines) and bool(ANSWERS_MARKER.match(lines[0]))
+        if marked or (cell.get("metadata") or {}).get("forcelab", {}).get("answers"):
+            found = cell
+    return found
+
+
+def read_answers(notebook: dict) -> dict:
+    """The ``ANSWERS`` dict of the answer cell, read without running anything (``ast.literal_eval``).
+
+    Raises :class:`AnswersError` with a reason a student can act on.
+    """
+    import ast
+
+    cell = answers_cell(notebook)
+    if cell is None:
+        raise AnswersError("no answer cell (a code cell starting with '# forcelab: answers') was found")
+    source = "\n".join(line for line in cell_source(cell).splitlines() if line.strip() not in SOLUTION_MARKERS)
+    try:
+        tree = ast.parse(source)
+    except SyntaxError as error:
+        raise AnswersError(f"the answer cell is not valid Python (line {error.lineno}: {error.msg})") from None
+    value = None
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "ANSWERS" for t in node.targets):
+            value = node.value
+    if value is None:
+        raise AnswersError("the answer cell does not assign ANSWERS = {...}")
+    try:
+        answers = ast.literal_eval(value)
+    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
+        raise AnswersError(
+            "ANSWERS must be a plain dict of numbers, lists of numbers and strings (write the numbers you "
+            "measured, not expressions or variable names)"
+        ) from None
+    if not isinstance(answers, dict):
+        raise AnswersError(f"ANSWERS is a {type(answers).__name__}, not a dict")
+    return answers

@@ -1,0 +1,385 @@
+"""The student side of grading: the process that runs a submission's code.
+
+The grader (``grader.sandbox``) starts ``python -m forcelab.harness REQ_FD RESP_FD
+WORKDIR`` in a fresh, resource-limited process, sends the student's code and
+then one request per check. This process never computes a score: it runs the
+student's functions and returns what they returned (arrays), and for
+closed-loop checks the torques the controller applied at every step. The
+grader replays those torques in its own simulation and measures the physics
+there, so nothing done here - replacing ``numpy``, ``mujoco`` or this very
+module, editing the state - can change what the grader measures.
+
+Where a criterion needs a part that failed its own checks (force control
+needs a Jacobian; surface following needs a ForceController), the grader asks
+for a *remote* substitute: a stand-in whose calls are answered by the
+grader's reference in the grader's process, so no reference code is ever
+loaded here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import traceback
+import types
+
+import mujoco
+import numpy as np
+
+from forcelab import experiments, scene, sim, wire
+
+MODULE_ORDER = ("impedance_controller", "force_controller", "surface_following")
+MAX_RETURNED_VALUES = 2_000_000  # floats a returned history may hold before it is dropped
+CELL_TIME_LIMIT = 10.0  # [s] a cell of top-level code that runs longer is interrupted and skipped
+
+
+class CellTimeout(BaseException):
+    """Raised inside a student's top-level cell that runs too long (best effort: the grader also kills)."""
+
+
+def _alarm(signum, frame):
+    raise CellTimeout(f"this cell's top-level code ran for more than {CELL_TIME_LIMIT:g} s")
+
+
+class Channel:
+    """How the harness talks to the grader: replies to requests, and calls back for remote substitutes."""
+
+    def __init__(self, request_fd: int, response_fd: int):
+        self.request_fd, self.response_fd = request_fd, response_fd
+
+    def receive(self):
+        return wire.recv(self.request_fd)
+
+    def reply(self, message) -> None:
+        wire.send(self.response_fd, message)
+
+    def call_grader(self, message):
+        wire.send(self.response_fd, {"op": "ref_call", **message})
+        answer = wire.recv(self.request_fd)
+        if "error" in answer:
+            raise RuntimeError(f"grader's reference substitute failed: {answer['error']}")
+        return answer["result"]
+
+
+def student_traceback(error: BaseException, student_dir: str) -> str:
+    """The exception and the frames of the student's own files (paths made relative)."""
+    frames = [f for f in traceback.extract_tb(error.__traceback__) if f.filename.startswith(student_dir)]
+    lines = []
+    for frame in frames[-6:]:
+        name = os.path.relpath(frame.filename, student_dir)
+        lines.append(f'  File "{name}", line {frame.lineno}, in {frame.name}\n    {frame.line or ""}'.rstrip())
+    last = "".join(traceback.format_exception_only(type(error), error)).strip()
+    return ("\n".join(lines) + "\n" if lines else "") + last[:2000]
+
+
+def as_float_array(value, what: str, shape: tuple | None = None) -> np.ndarray:
+    """``value`` as a float64 array (raises TypeError/ValueError with a readable reason)."""
+    if isinstance(value, (str, bytes, dict)):
+        raise TypeError(f"{what} is a {type(value).__name__}, not an array of numbers")
+    try:
+        array = np.array(value, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{what} is not an array of numbers ({type(value).__name__})") from error
+    if shape is not None and array.shape != tuple(shape):
+        raise ValueError(f"{what} has shape {array.shape}, expected {tuple(shape)}")
+    return array
+
+
+class Harness:
+    def __init__(self, workdir: str, channel: Channel | None):
+        self.workdir = os.path.abspath(workdir)
+        self.student_dir = os.path.join(self.workdir, "student")
+        os.makedirs(self.student_dir, exist_ok=True)
+        self.channel = channel
+        self.namespace: dict = {}
+        self.load_report: dict = {}
+        self.substitutes: dict[str, dict] = {}
+        self._models: dict[str, mujoco.MjModel] = {}
+        self.variant: dict | None = None
+        self.recorder: sim.Recorder | None = None
+
+    # -- loading -----------------------------------------------------------------
+    def op_load(self, message):
+        """Load the student's modules cell by cell; a cell that fails is reported and skipped."""
+        self.substitutes = dict(message.get("substitutes") or {})
+        sys.path.insert(0, self.student_dir)
+        report = {}
+        for name in MODULE_ORDER:
+            cells = (message.get("modules") or {}).get(name)
+            module = types.ModuleType(name)
+            path = os.path.join(self.student_dir, f"{name}.py")
+            module.__file__ = path
+            sys.modules[name] = module
+            errors = []
+            if cells is None:
+                errors.append(f"{name}.py was not submitted")
+                cells = []
+            with open(path, "w", encoding="utf-8") as handle:
+                handle.write("\n\n".join(cells))
+            line = 1
+            previous = signal.signal(signal.SIGALRM, _alarm)
+            for index, source in enumerate(cells):
+                try:
+                    code = compile("\n" * (line - 1) + source, path, "exec")
+                    signal.setitimer(signal.ITIMER_REAL, CELL_TIME_LIMIT)
+                    try:
+                        exec(code, module.__dict__)  # noqa: S102 - running the student's code is the point
+                    finally:
+                        signal.setitimer(signal.ITIMER_REAL, 0)
+                except BaseException as error:  # noqa: BLE001 - SystemExit in a cell must not end the harness
+                    errors.append(f"cell {index + 1}: {student_traceback(error, self.student_dir)}")
+                line += source.count("\n") + 2
+            signal.signal(signal.SIGALRM, previous)
+            self._install_substitutes(name, module)
+            report[name] = {"errors": errors, "names": sorted(k for k in vars(module) if not k.startswith("_"))}
+            self.namespace.update({k: v for k, v in vars(module).items() if not k.startswith("__")})
+        self._install_substitutes_in_namespace()
+        self.load_report = report
+        return {"modules": report}
+
+    def _substitute_code(self, name: str):
+        """A substitute the grader sent as code (public material such as the lab text's Jacobian)."""
+        namespace: dict = {}
+        exec(compile(self.substitutes[name]["code"], f"<grader substitute {name}>", "exec"), namespace)  # noqa: S102
+        return namespace[name]
+
+    def _install_substitutes(self, module_name: str, module: types.ModuleType) -> None:
+        """Replace a failed part in the modules that define or import it, before later modules import it."""
+        if "compute_jacobian" in self.substitutes and module_name in ("impedance_controller", "force_controller"):
+            module.compute_jacobian = self._substitute_code("compute_jacobian")
+
+    def _install_substitutes_in_namespace(self) -> None:
+        if "compute_jacobian" in self.substitutes:
+            self.namespace["compute_jacobian"] = self._substitute_code("compute_jacobian")
+        if "ForceController" in self.substitutes:
+            self.namespace["ForceController"] = make_remote_force_controller(self)
+
+    def lab(self) -> experiments.Lab:
+        return experiments.Lab.from_namespace(self.namespace)
+
+    # -- scenes ------------------------------------------------------------------
+    def model(self, variant: dict | None) -> mujoco.MjModel:
+        key = json.dumps(variant or {}, sort_keys=True)
+        if key not in self._models:
+            self._models[key] = scene.load_model(variant)
+        self.variant = variant
+        return self._models[key]
+
+    def _state(self, model, qpos, qvel=None) -> mujoco.MjData:
+        data = mujoco.MjData(model)
+        scene.reset_home(model, data)
+        data.qpos[:] = qpos
+        data.qvel[:] = 0.0 if qvel is None else qvel
+        mujoco.mj_forward(model, data)
+        lo, hi = model.actuator_ctrlrange.T
+        data.ctrl[:] = np.clip(data.qfrc_bias, lo, hi)
+        mujoco.mj_forward(model, data)
+        return data
+
+    # -- queries -----------------------------------------------------------------
+    def _call(self, function, what, shape):
+        try:
+            return {"value": as_float_array(function(), what, shape)}
+        except BaseException as error:  # noqa: BLE001
+            return {"error": student_traceback(error, self.student_dir)}
+
+    def op_jacobian(self, message):
+        model = self.model(message.get("variant"))
+        compute_jacobian = self.namespace.get("compute_jacobian")
+        if compute_jacobian is None:
+            return {"missing": "compute_jacobian"}
+        results = []
+        for item in message["items"]:
+            data = self._state(model, item["qpos"])
+            body_id = model.body(item["body"]).id
+            results.append(
+                self._call(lambda d=data, b=body_id: compute_jacobian(model, d, b), "compute_jacobian(...)", None)
+            )
+        return {"results": results}
+
+    def op_impedance_query(self, message):
+        """Call one ImpedanceController method at given states."""
+        model = self.model(message.get("variant"))
+        controller_class = self.namespace.get("ImpedanceController")
+        if controller_class is None:
+            return {"missing": "ImpedanceController"}
+        ee = model.body(scene.EE_BODY).id
+        results = []
+        for item in message["items"]:
+            data = self._state(model, item["qpos"], item.get("qvel"))
+
+            def call(item=item, data=data):
+                controller = controller_class(model, data, ee)
+                if item.get("gains") is not None:
+                    controller.set_impedance(*item["gains"])
+                method = getattr(controller, item["method"])
+                return method(*item.get("args", []))
+
+            shape = (model.nu,) if item["method"] == "compute_torques" else (6,)
+            results.append(self._call(call, f"{item['method']}(...)", shape))
+        return {"results": results}
+
+    def op_force_axis(self, message):
+        """Construct a ForceController, call set_force_axis for each axis, report S_f, S_p and the integral."""
+        model = self.model(message.get("variant"))
+        controller_class = self.namespace.get("ForceController")
+        if controller_class is None:
+            return {"missing": "ForceController"}
+        ids = scene.ids(model)
+        data = self._state(model, model.key(scene.HOME_KEY).qpos)
+        results = []
+        try:
+            controller = controller_class(model, data, ids["ee_body"], ids["force_sensor"])
+        except BaseException as error:  # noqa: BLE001
+            return {"error": student_traceback(error, self.student_dir)}
+        for axis in message["axes"]:
+
+            def call(axis=axis):
+                controller.force_integral = np.full(6, 0.5)
+                controller.set_force_axis(axis)
+                return np.concatenate(
+                    [
+                        as_float_array(controller.S_f, "S_f", (6, 6)).ravel(),
+                        as_float_array(controller.S_p, "S_p", (6, 6)).ravel(),
+                        as_float_array(controller.force_integral, "force_integral", (6,)),
+                    ]
+                )
+
+            results.append(self._call(call, f"set_force_axis({axis!r})", (78,)))
+        return {"results": results}
+
+    # -- closed-loop runs --------------------------------------------------------
+    def op_experiment(self, message):
+        experiment = experiments.make(message["spec"])
+        episode = experiment.episode
+        self.variant = episode.variant.as_dict()
+        model, data = sim.start(episode)
+        self.recorder = recorder = sim.Recorder(model, data)
+        error = None
+        returned = None
+        try:
+            with sim.recording(model, data, recorder, experiment.max_steps):
+                returned = experiment.drive(self.lab(), model, data)
+        except BaseException as caught:  # noqa: BLE001 - includes SystemExit and KeyboardInterrupt from student code
+            error = student_traceback(caught, self.student_dir)
+        finally:
+            self.recorder = None
+        ctrl = np.array([row[7] for row in recorder.rows]).reshape(-1, model.nu)
+        return {"ctrl": ctrl, "final_qpos": np.array(data.qpos), "error": error, "returned": sanitize(returned)}
+
+
+def sanitize(value, depth: int = 0):
+    """What a student's function returned, as data the wire can carry (dicts of arrays), or a description."""
+    if value is None:
+        return None
+    if isinstance(value, dict) and depth == 0:
+        out = {}
+        for key, item in list(value.items())[:32]:
+            out[str(key)[:64]] = sanitize(item, depth + 1)
+        return {"dict": out}
+    try:
+        array = np.array(value, dtype=np.float64)
+        if array.size > MAX_RETURNED_VALUES:
+            return {"type": f"array of {array.size} values (too large)"}
+        return {"array": array}
+    except (TypeError, ValueError):
+        return {"type": type(value).__name__}
+    except BaseException:  # noqa: BLE001 - an object whose __array__ raises anything at all
+        return {"type": "unconvertible"}
+
+
+def make_remote_force_controller(harness: Harness):
+    """A ForceController whose every call is answered by the grader's reference, on the grader's mirror."""
+
+    class RemoteForceController:
+        _local = ("model", "data", "ee_body_id", "sensor_id", "_sent", "_ahead")
+
+        def __init__(self, model, data, ee_body_id, sensor_id):
+            object.__setattr__(self, "model", model)
+            object.__setattr__(self, "data", data)
+            object.__setattr__(self, "ee_body_id", ee_body_id)
+            object.__setattr__(self, "sensor_id", sensor_id)
+            object.__setattr__(self, "_sent", 0)
+            self._call("__init__")
+
+        def _call(self, method, *args):
+            recorder = harness.recorder
+            rows = recorder.rows if recorder is not None else []
+            pending = np.array([row[7] for row in rows[self._sent :]]).reshape(-1, self.model.nu)
+            object.__setattr__(self, "_sent", len(rows))
+            result = harness.channel.call_grader(
+                {"target": "ForceController", "method": method, "args": list(args), "pending_ctrl": pending}
+            )
+            return result
+
+        def compute_torques(self, x_des, quat_des, F_des, dt=0.002):
+            args = [np.asarray(x_des, float), np.asarray(quat_des, float), np.asarray(F_des, float), float(dt)]
+            answer = self._call("compute_torques", *args)
+            # The grader also sends the reading one step ahead, assuming ctrl = these torques:
+            # it saves a round trip for the usual `ctrl = tau; mj_step; get_measured_force()`.
+            tau = np.array(answer["tau"], dtype=float)
+            object.__setattr__(self, "_ahead", (self._sent + 1, tau, np.array(answer["force_after"], dtype=float)))
+            return tau
+
+        def get_measured_force(self):
+            ahead = self.__dict__.get("_ahead")
+            rows = harness.recorder.rows if harness.recorder is not None else []
+            if ahead is not None and len(rows) == ahead[0] == self._sent + 1 and np.array_equal(rows[-1][7], ahead[1]):
+                return ahead[2].copy()  # that step stays pending: the grader's mirror already took it
+            return np.array(self._call("get_measured_force"), dtype=float)
+
+        def set_force_axis(self, axis="z"):
+            self._call("set_force_axis", str(axis))
+
+        def __getattr__(self, name):
+            if name.startswith("__"):
+                raise AttributeError(name)
+            return self._call("__getattr__", name)
+
+        def __setattr__(self, name, value):
+            if name in self._local:
+                object.__setattr__(self, name, value)
+            else:
+                self._call("__setattr__", name, value)
+
+    RemoteForceController.__name__ = "ForceController"
+    return RemoteForceController
+
+
+def serve(harness: Harness) -> None:
+    channel = harness.channel
+    while True:
+        try:
+            message = channel.receive()
+        except wire.WireError:
+            return
+        op = message.get("op")
+        handler = getattr(harness, f"op_{op}", None)
+        if op == "exit":
+            channel.reply({"ok": True})
+            return
+        try:
+            response = handler(message) if handler else {"error": f"unknown op {op!r}"}
+        except BaseException as error:  # noqa: BLE001
+            response = {"error": student_traceback(error, harness.student_dir)}
+        try:
+            channel.reply(response)
+        except TypeError as error:
+            channel.reply({"error": f"could not send the result: {error}"})
+
+
+def main(argv: list[str]) -> None:
+    request_fd, response_fd, workdir = int(argv[1]), int(argv[2]), argv[3]
+    os.chdir(workdir)
+    # The student's prints go to a file in the scratch folder, never into the protocol.
+    log = os.open(os.path.join(workdir, "output.log"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.dup2(log, 1)
+    os.dup2(log, 2)
+    serve(Harness(workdir, Channel(request_fd, response_fd)))
+    os._exit(0)
+
+
+if __name__ == "__main__":
+    main(sys.argv)

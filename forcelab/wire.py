@@ -1,0 +1,106 @@
+"""Messages between the grader and the process that runs a student's code.
+
+A message is a 4-byte big-endian length and a JSON document; numpy arrays
+travel as ``{"__ndarray__": [dtype, shape, base64]}`` of float64/int64 data.
+Nothing is pickled: a message is data, and decoding it cannot run code.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import select
+import struct
+import time
+
+import numpy as np
+
+MAX_MESSAGE_BYTES = 256 * 1024 * 1024  # [B] a larger message is refused (a flood, not data)
+_ALLOWED_DTYPES = {"float64", "int64", "bool"}
+
+
+class WireError(RuntimeError):
+    """The other side sent something that is not a message, or went away."""
+
+
+class WireTimeout(WireError):
+    """No message arrived before the deadline."""
+
+
+def _default(value):
+    if isinstance(value, np.ndarray):
+        array = value
+        if array.dtype.kind == "f":
+            array = array.astype(np.float64)
+        elif array.dtype.kind in "iu":
+            array = array.astype(np.int64)
+        elif array.dtype.kind == "b":
+            array = array.astype(bool)
+        else:
+            raise TypeError(f"cannot send an array of dtype {array.dtype}")
+        data = base64.b64encode(np.ascontiguousarray(array).tobytes()).decode("ascii")
+        return {"__ndarray__": [str(array.dtype), list(array.shape), data]}
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    raise TypeError(f"cannot send a {type(value).__name__}")
+
+
+def _object_hook(obj: dict):
+    if "__ndarray__" in obj and len(obj) == 1:
+        dtype, shape, data = obj["__ndarray__"]
+        if dtype not in _ALLOWED_DTYPES:
+            raise WireError(f"array dtype {dtype!r} is not allowed")
+        array = np.frombuffer(base64.b64decode(data), dtype=dtype)
+        return array.reshape([int(n) for n in shape]).copy()
+    return obj
+
+
+def encode(message) -> bytes:
+    body = json.dumps(message, default=_default, allow_nan=True).encode("utf-8")
+    return struct.pack(">I", len(body)) + body
+
+
+def decode(body: bytes):
+    try:
+        return json.loads(body.decode("utf-8"), object_hook=_object_hook)
+    except (UnicodeDecodeError, json.JSONDecodeError, ValueError, TypeError) as error:
+        raise WireError(f"not a message: {error}") from error
+
+
+def send(fd: int, message) -> None:
+    data = memoryview(encode(message))
+    while data:
+        written = os.write(fd, data)
+        data = data[written:]
+
+
+def _read_exactly(fd: int, size: int, deadline: float | None) -> bytes:
+    chunks, remaining = [], size
+    while remaining:
+        if deadline is not None:
+            wait = deadline - time.monotonic()
+            if wait <= 0:
+                raise WireTimeout("timed out")
+            ready, _, _ = select.select([fd], [], [], wait)
+            if not ready:
+                raise WireTimeout("timed out")
+        chunk = os.read(fd, min(remaining, 1 << 20))
+        if not chunk:
+            raise WireError("the other side closed the connection")
+        chunks.append(chunk)
+        remaining -= len(chunk)
+    return b"".join(chunks)
+
+
+def recv(fd: int, timeout: float | None = None):
+    """The next message from ``fd``; :class:`WireTimeout` after ``timeout`` [s]."""
+    deadline = None if timeout is None else time.monotonic() + timeout
+    (size,) = struct.unpack(">I", _read_exactly(fd, 4, deadline))
+    if size > MAX_MESSAGE_BYTES:
+        raise WireError(f"message of {size} bytes refused")
+    return decode(_read_exactly(fd, size, deadline))

@@ -1,0 +1,255 @@
+"""Force controller (25 points): the sensor conversion, then PI force regulation with hybrid control.
+
+Ground truth is MuJoCo's contact force between tip and table (from the
+grader's replay), never the student's own reading.
+
+Every regulation run carries an unmodelled constant joint torque (a
+payload the controller does not know, ``BIAS`` N at the tip, pulling up),
+as a real arm's model errors would: in an ideal simulation the force
+feed-forward alone reaches the target, which would hide a dead integrator.
+With the bias a P-only loop misses by about bias / (1 + K_f).
+
+Why the thresholds are where they are (the reference's figures in brackets):
+* sensor: 0.1 N / 0.02 N·m against ground truth in static holds [0.001 N]; a
+  wrong frame, sign or forgotten probe weight is off by >= 4.4 N;
+* steady-state error within 0.25 N over the last 0.5 s [< 0.01 N];
+* settles within ±5 % in 1 s of first contact [0.25 s]; first-contact peak
+  below 4 x the set-point [2 x]; overshoot after the impact transient < 20 %;
+* free-space windup: after a 16 cm approach, the same peak and overshoot limits;
+* XY drift < 2 mm, orientation drift < 20 mrad while pressing [< 0.1 mm, < 1 mrad].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcelab import experiments
+from grader.runner import Outcome, StudentError, check, fmt
+
+CHECKS: list = []
+BIAS = 1.5  # [N] unmodelled load in every regulation run
+FORCE_TOLERANCE = 0.25  # [N] steady-state error allowed
+SURFACE = ("surface_following",)
+
+
+def _run(ctx, experiment, keep=None):
+    ctx.require("ForceController")
+    run = ctx.run(experiment, keep)
+    return run, (f" ({run.problem()})" if run.problem() else "")
+
+
+def _measured(run) -> np.ndarray:
+    returned = run.returned
+    if isinstance(returned, dict) and "dict" in returned and "array" in returned["dict"].get("measured", {}):
+        values = np.asarray(returned["dict"]["measured"]["array"], dtype=float)
+        if values.ndim == 2 and values.shape[1] == 6:
+            return values
+    raise StudentError(
+        f"get_measured_force did not return 6 numbers per step{': ' + run.problem() if run.problem() else ''}"
+    )
+
+
+def _sensor_case(ctx, experiment, what, force_tol=0.1, torque_tol=0.02, check_torque=True):
+    run, problem = _run(ctx, experiment)
+    measured = _measured(run)[-50:].mean(axis=0)
+    f = run.figures
+    f_true = np.array([f["f_true_x"], f["f_true_y"], f["f_true_z"]])
+    t_true = np.array([f["t_true_x"], f["t_true_y"], f["t_true_z"]])
+    force_error = float(np.abs(measured[:3] - f_true).max())
+    torque_error = float(np.abs(measured[3:] - t_true).max())
+    ok_force = force_error <= force_tol
+    ok_torque = torque_error <= torque_tol
+    text = (
+        f"{what}: true force on the environment {np.round(f_true, 2).tolist()} N, you read "
+        f"{np.round(measured[:3], 2).tolist()} N (±{force_tol:g} N)"
+    )
+    if check_torque:
+        text += (
+            f"; torque about the tip {np.round(t_true, 3).tolist()} N·m, you read {np.round(measured[3:], 3).tolist()}"
+        )
+    return ok_force, ok_torque, text + problem
+
+
+@check("get_measured_force vs ground truth", 5.0, CHECKS, needed_by=SURFACE)
+def sensor(ctx) -> Outcome:
+    free_force, free_torque, free_text = _sensor_case(
+        ctx,
+        experiments.SensorReading(tip_force=(2.0, -1.0, -3.0), tip_torque=(0.1, 0.05, -0.08)),
+        "arm held still, tip pushed from outside",
+    )
+    press_force, _, press_text = _sensor_case(
+        ctx, experiments.SensorReading(press=8.0), "pressing on the table", force_tol=0.2, check_torque=False
+    )
+    heavy_force, _, heavy_text = _sensor_case(
+        ctx,
+        experiments.SensorReading(press=6.0, variant={"probe_mass": 0.9}),
+        "pressing, 0.9 kg probe",
+        force_tol=0.2,
+        check_torque=False,
+    )
+    score = (1.0 * free_force + 1.0 * free_torque + 2.0 * press_force + 1.0 * heavy_force) / 5.0
+    hint = ""
+    if score < 1:
+        hint = (
+            " - the reading must be the wrench the tip applies ON the environment, in world axes, with the "
+            "probe's weight (from the model) removed: pushing down reads f_z < 0"
+        )
+    return Outcome(score, "; ".join([free_text, press_text, heavy_text]) + hint)
+
+
+def _regulation(ctx, force=10.0, **kwargs):
+    return _run(ctx, experiments.ForceRegulation(force=force, bias=BIAS, **kwargs), keep=kwargs.pop("keep", None))
+
+
+def _steady_text(f, target):
+    if not f.get("contact"):
+        return f"the tip never touched the table (target {fmt(target, 'N')})"
+    return (
+        f"steady force {fmt(f['steady_force'], 'N')} for a {fmt(target, 'N')} target "
+        f"(error {fmt(f['steady_state_error'], 'N')}, ±{FORCE_TOLERANCE} N allowed)"
+    )
+
+
+def _steady_ok(f) -> bool:
+    return bool(f.get("contact")) and f["steady_state_error"] <= FORCE_TOLERANCE and f["contact_kept"] >= 0.99
+
+
+@check("regulation to 10 N", 5.0, CHECKS, needed_by=SURFACE)
+def regulation_10(ctx) -> Outcome:
+    run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=BIAS), keep="regulation_10N")
+    f = run.figures
+    ok = _steady_ok(f) and f.get("steady_std", 1.0) < 0.3
+    extra = (
+        ""
+        if not f.get("contact")
+        else (
+            f", ripple {fmt(f['steady_std'], 'N')} std (< 0.3 N), contact kept "
+            f"{fmt(f['contact_kept'] * 100, '%')} of the time"
+        )
+    )
+    return Outcome(float(ok), _steady_text(f, 10.0) + extra + problem)
+
+
+@check("another set-point and scene (5 N, run_force_control)", 3.0, CHECKS, needed_by=SURFACE)
+def regulation_5(ctx) -> Outcome:
+    ctx.require("ForceController", "run_force_control")
+    variant = {"table_top_z": 0.42, "friction": 0.3, "probe_mass": 0.6}
+    run, problem = _run(ctx, experiments.ForceRegulation(force=5.0, bias=BIAS, use_run_function=True, variant=variant))
+    f = run.figures
+    history_ok, why = _history(run, ("time", "z", "force_z", "force_des"))
+    return Outcome(
+        0.8 * _steady_ok(f) + 0.2 * history_ok,
+        f"with your run_force_control, on a table 2 cm higher with a 0.6 kg probe: {_steady_text(f, 5.0)}"
+        f"{why}{problem}",
+    )
+
+
+def _history(run, keys) -> tuple[bool, str]:
+    returned = run.returned
+    if not isinstance(returned, dict) or "dict" not in returned:
+        return False, "; run_force_control did not return a dict"
+    history = returned["dict"]
+    missing = [key for key in keys if "array" not in history.get(key, {})]
+    if missing:
+        return False, f"; the returned history lacks {', '.join(missing)}"
+    wrong = [key for key in keys if len(history[key]["array"]) != len(run.trace)]
+    if wrong:
+        return False, f"; history {', '.join(wrong)} should have one row per step ({len(run.trace)})"
+    return True, ""
+
+
+@check("integral action under a 3 N unmodelled load", 3.0, CHECKS, needed_by=SURFACE)
+def integral(ctx) -> Outcome:
+    run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=3.0))
+    f = run.figures
+    return Outcome(
+        float(_steady_ok(f)),
+        _steady_text(f, 10.0) + f" - only an integral term removes an error the model does not know about{problem}",
+    )
+
+
+@check("settling after first contact", 3.0, CHECKS, needed_by=SURFACE)
+def settling(ctx) -> Outcome:
+    run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=BIAS), keep="regulation_10N")
+    f = run.figures
+    if not f.get("contact"):
+        return Outcome(0.0, "the tip never touched the table" + problem)
+    ok = f["settling_time"] <= 1.0 and f["steady_state_error"] <= FORCE_TOLERANCE
+    return Outcome(
+        float(ok), f"within ±5 % of 10 N {fmt(f['settling_time'], 's')} after first contact (< 1 s){problem}"
+    )
+
+
+@check("first-contact impact", 1.0, CHECKS)
+def impact(ctx) -> Outcome:
+    run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=BIAS), keep="regulation_10N")
+    f = run.figures
+    if not f.get("contact"):
+        return Outcome(0.0, "the tip never touched the table" + problem)
+    ok = f["peak_force"] < 40.0 and f["overshoot"] < 0.2
+    return Outcome(
+        float(ok),
+        f"peak {fmt(f['peak_force'], 'N')} in the first 0.3 s of contact (< 40 N: approach "
+        f"slowly and damp the force axis), then overshoot {fmt(f['overshoot'] * 100, '%')} (< 20 %)"
+        f"{problem}",
+    )
+
+
+@check("no integral windup in free space", 2.0, CHECKS)
+def windup(ctx) -> Outcome:
+    run, problem = _run(
+        ctx, experiments.ForceRegulation(force=10.0, bias=BIAS, duration=4.5, variant={"table_top_z": 0.30})
+    )
+    f = run.figures
+    if not f.get("contact"):
+        return Outcome(0.0, "after a 16 cm approach the tip never touched the table within 4.5 s" + problem)
+    ok = f["peak_force"] < 40.0 and f["overshoot"] < 0.2 and f["steady_state_error"] <= FORCE_TOLERANCE
+    return Outcome(
+        float(ok),
+        f"after a 16 cm approach through free space: first-contact peak "
+        f"{fmt(f['peak_force'], 'N')} (< 40 N), overshoot {fmt(f['overshoot'] * 100, '%')} (< 20 %), "
+        f"{_steady_text(f, 10.0)}{problem}",
+    )
+
+
+@check("position and orientation held on the other axes", 2.0, CHECKS, needed_by=SURFACE)
+def other_axes(ctx) -> Outcome:
+    run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=BIAS), keep="regulation_10N")
+    f = run.figures
+    if not f.get("contact"):
+        return Outcome(0.0, "the tip never touched the table" + problem)
+    xy_ok = f["xy_drift"] < 2e-3
+    ori_ok = f["orientation_drift"] < 20e-3
+    return Outcome(
+        0.5 * xy_ok + 0.5 * ori_ok,
+        f"while pressing, XY drift {fmt(f['xy_drift'] * 1e3, 'mm')} (< 2 mm) "
+        f"and orientation drift {fmt(f['orientation_drift'] * 1e3, 'mrad')} (< 20 mrad){problem}",
+    )
+
+
+@check("set_force_axis and the integral reset", 1.0, CHECKS)
+def force_axis(ctx) -> Outcome:
+    ctx.require("ForceController")
+    axes = ("x", "y", "z")
+    answer = ctx.query({"op": "force_axis", "axes": list(axes)})
+    passed, wrong = 0, []
+    for axis, result in zip(axes, answer["results"]):
+        if "error" in result:
+            wrong.append(f"set_force_axis({axis!r}) raised {result['error'].splitlines()[-1]}")
+            continue
+        values = np.asarray(result["value"], dtype=float)
+        S_f, S_p, integral = values[:36].reshape(6, 6), values[36:72].reshape(6, 6), values[72:]
+        expected = np.zeros((6, 6))
+        index = "xyz".index(axis)
+        expected[index, index] = 1.0
+        ok_f = np.allclose(S_f, expected)
+        ok_p = np.allclose(S_p, np.eye(6) - expected)
+        ok_i = np.allclose(integral, 0.0)
+        passed += ok_f and ok_p and ok_i
+        if not ok_f:
+            wrong.append(f"'{axis}' selects force on diagonal {np.round(np.diag(S_f), 2).tolist()}")
+        elif not ok_p:
+            wrong.append(f"'{axis}': S_p is not I - S_f")
+        elif not ok_i:
+            wrong.append(f"'{axis}' did not reset force_integral")
+    return Outcome(passed / len(axes), f"{passed} of 3 axes right" + (": " + "; ".join(wrong) if wrong else ""))

@@ -1,0 +1,356 @@
+"""Impedance controller (25 points): pose and velocity errors, then the closed-loop behaviour.
+
+Values are compared with the grader's own ground truth (pose error: desired
+minus current position and the world-axes rotation vector; velocity error:
+xdot_des - J qdot with the grader's Jacobian). Closed-loop checks replay the
+student's torques in the grader's simulation and measure the tip there.
+
+Why the thresholds are where they are (the reference's figures from
+``benchmarks/reference.py`` in brackets):
+* stiffness within 10 % of commanded [< 0.5 %]: the tolerance admits a
+  controller that is not settled to the last micrometre after 2 s, but not a
+  wrong frame or a missing term (those are off by 100 % or unstable);
+* holds: 0.5 mm / 2 mrad from exact home [0], 2 mm / 10 mrad 2 s after a
+  0.05 rad perturbation of every joint [0.02 mm / 0.06 mrad]; a hold from
+  exact equilibrium alone would miss sign bugs;
+* posture within 0.3 rad of home in every closed-loop run [< 0.05 rad]: the
+  posture term must hold the home posture (q_null = zeros drives the arm
+  away from it);
+* damping: overshoot of a 1 cm step below 15 % with D = 150 N·s/m [~0 %],
+  and at least 15 points more with D = 30 [~50 %];
+* Step 4 steady force within 20 % of K x commanded penetration [2 %].
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from forcelab import experiments, scene
+from grader.checks.jacobian import configurations
+from grader.runner import Outcome, StudentError, check, fmt
+
+CHECKS: list = []
+NEEDED = ()
+POSTURE_LIMIT = 0.3  # [rad] norm of (q - q_home) allowed at the end of a run
+STIFFNESS_TOLERANCE = 0.10  # relative
+QUERY_TOLERANCE = 1e-6
+
+
+def _rotation_vector_world(quat_from, quat_to) -> np.ndarray:
+    local = np.zeros(3)
+    mujoco.mju_subQuat(local, np.asarray(quat_to, float), np.asarray(quat_from, float))
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(quat_from, float))
+    return R.reshape(3, 3) @ local
+
+
+def _rotate_world(quat, axis, angle) -> np.ndarray:
+    """``quat`` rotated by ``angle`` [rad] about the world ``axis``."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    turn = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(turn, axis, angle)
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, turn, np.asarray(quat, float))
+    return out
+
+
+def _tip_state(qpos):
+    model = scene.load_model()
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    ee = model.body(scene.EE_BODY).id
+    return model, data, data.xpos[ee].copy(), data.xquat[ee].copy()
+
+
+def _query(ctx, items) -> list:
+    ctx.require("ImpedanceController")
+    return ctx.query({"op": "impedance_query", "items": items})["results"]
+
+
+def _values(results, what) -> list:
+    values = []
+    for result in results:
+        if "error" in result:
+            raise StudentError(f"{what} raised: {result['error'].splitlines()[-1]}")
+        values.append(np.asarray(result["value"], dtype=float))
+    return values
+
+
+@check("pose error: position", 2.0, CHECKS)
+def pose_error_position(ctx) -> Outcome:
+    offsets = np.array([[0.01, 0.0, 0.0], [0.0, -0.02, 0.03], [-0.015, 0.01, -0.005]])  # [m]
+    items, truths = [], []
+    for q, offset in zip(configurations(3), offsets):
+        _, _, x, quat = _tip_state(q)
+        items.append({"qpos": q, "method": "compute_pose_error", "args": [x + offset, quat]})
+        truths.append(offset)
+    values = _values(_query(ctx, items), "compute_pose_error")
+    errors = [np.abs(v[:3] - t).max() for v, t in zip(values, truths)]
+    passed = sum(e < QUERY_TOLERANCE for e in errors)
+    worst = int(np.argmax(errors))
+    return Outcome(
+        passed / len(items),
+        f"position part (x_des - x): {passed} of {len(items)} right; e.g. desired {fmt(offsets[worst][0] * 1e3, 'mm')}"
+        f", {fmt(offsets[worst][1] * 1e3, 'mm')}, {fmt(offsets[worst][2] * 1e3, 'mm')} from the tip gave "
+        f"{np.round(values[worst][:3] * 1e3, 3).tolist()} mm",
+    )
+
+
+def _orientation_cases():
+    cases = []
+    for q in configurations(2):
+        _, _, x, quat = _tip_state(q)
+        for axis, angle, flip, label in (
+            ((0, 0, 1), 0.05, False, "0.05 rad about world z"),
+            ((1, 1, 0), 1.2, False, "1.2 rad about a tilted world axis"),
+            ((0, 1, 0), 0.3, True, "0.3 rad about world y, desired quaternion given with w < 0"),
+            ((1, -2, 1), 2.5, False, "2.5 rad (the short way round)"),
+        ):
+            quat_des = _rotate_world(quat, axis, angle)
+            truth = _rotation_vector_world(quat, quat_des)
+            cases.append((q, x, quat_des * (-1.0 if flip else 1.0), truth, label))
+    return cases
+
+
+@check("pose error: orientation (sign, frame, double cover)", 3.0, CHECKS)
+def pose_error_orientation(ctx) -> Outcome:
+    cases = _orientation_cases()
+    items = [{"qpos": q, "method": "compute_pose_error", "args": [x, quat_des]} for q, x, quat_des, _, _ in cases]
+    values = _values(_query(ctx, items), "compute_pose_error")
+    passed, first_failure = 0, ""
+    for value, (_, _, _, truth, label) in zip(values, cases):
+        angle = np.linalg.norm(truth)
+        got = value[3:]
+        cosine = got @ truth / max(np.linalg.norm(got) * angle, 1e-12)
+        # a small-angle error 2*vec has magnitude 2 sin(angle/2): an accepted approximation
+        ok = (
+            cosine > math.cos(math.radians(2.0))
+            and 2 * math.sin(angle / 2) - 1e-6 <= np.linalg.norm(got) <= angle * 1.001
+        )
+        passed += ok
+        if not ok and not first_failure:
+            first_failure = (
+                f"; for {label} expected the world-axes rotation vector "
+                f"{np.round(truth, 3).tolist()} rad, got {np.round(got, 3).tolist()}"
+            )
+    return Outcome(passed / len(cases), f"orientation part: {passed} of {len(cases)} rotations right" + first_failure)
+
+
+@check("velocity error", 2.0, CHECKS)
+def velocity_error(ctx) -> Outcome:
+    rng = np.random.default_rng(11)
+    items, truths = [], []
+    for q in configurations(3):
+        model, data, _, _ = _tip_state(q)
+        qvel = rng.uniform(-0.5, 0.5, model.nv)
+        xdot_des = rng.uniform(-0.1, 0.1, 6)
+        jac_pos, jac_rot = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+        mujoco.mj_jacBody(model, data, jac_pos, jac_rot, model.body(scene.EE_BODY).id)
+        truths.append(xdot_des - np.vstack([jac_pos, jac_rot]) @ qvel)
+        items.append({"qpos": q, "qvel": qvel, "method": "compute_velocity_error", "args": [xdot_des]})
+    values = _values(_query(ctx, items), "compute_velocity_error")
+    errors = [np.abs(v - t).max() for v, t in zip(values, truths)]
+    passed = sum(e < QUERY_TOLERANCE for e in errors)
+    return Outcome(
+        passed / len(items),
+        f"xdot_des - J qdot: {passed} of {len(items)} states right (largest error {fmt(max(errors), 'm/s or rad/s')})",
+    )
+
+
+def _closed_loop(ctx, experiment, keep=None):
+    ctx.require("ImpedanceController")
+    run = ctx.run(experiment, keep)
+    return run, (f" ({run.problem()})" if run.problem() else "")
+
+
+def _posture_ok(figures) -> tuple[bool, str]:
+    error = figures.get("posture_error", 0.0)
+    ok = math.isfinite(error) and error < POSTURE_LIMIT
+    return ok, "" if ok else f"; the posture drifted {fmt(error, 'rad')} from home (< {POSTURE_LIMIT} allowed)"
+
+
+@check("hold at home", 1.0, CHECKS)
+def hold_home(ctx) -> Outcome:
+    run, problem = _closed_loop(ctx, experiments.Hold())
+    f = run.figures
+    ok = f["position_drift"] < 0.5e-3 and f["orientation_drift"] < 2e-3
+    posture, why = _posture_ok(f)
+    return Outcome(
+        float(ok and posture),
+        f"after 2 s at home: drift {fmt(f['position_drift'] * 1e3, 'mm')} "
+        f"(< 0.5 mm) and {fmt(f['orientation_drift'] * 1e3, 'mrad')} (< 2 mrad){why}{problem}",
+    )
+
+
+@check("hold from a perturbed start", 2.0, CHECKS)
+def hold_perturbed(ctx) -> Outcome:
+    run, problem = _closed_loop(ctx, experiments.Hold(start_offset=(0.05,) * 7), keep="hold_perturbed")
+    f = run.figures
+    ok = f["position_drift"] < 2e-3 and f["orientation_drift"] < 10e-3
+    posture, why = _posture_ok(f)
+    return Outcome(
+        float(ok and posture),
+        f"2 s after a 0.05 rad perturbation of every joint: tip "
+        f"{fmt(f['position_drift'] * 1e3, 'mm')} (< 2 mm) and {fmt(f['orientation_drift'] * 1e3, 'mrad')} "
+        f"(< 10 mrad) from home{why}{problem}",
+    )
+
+
+def _gains(K_pos, K_ori=50.0, D_ori=10.0):
+    return (K_pos, K_ori, 2.0 * math.sqrt(K_pos * 6.0), D_ori)  # about critically damped for ~6 kg
+
+
+STIFFNESS_CASES = (
+    (300.0, 0, None, "x"),
+    (800.0, 1, None, "y"),
+    (2000.0, 2, None, "z"),
+    (500.0, 0, {"probe_mass": 0.8, "table_top_z": 0.42}, "x, heavier probe"),
+)
+
+
+def _stiffness_outcome(runs_and_cases, unit, load_unit) -> Outcome:
+    passed, lines = 0, []
+    for run, (K, axis_label), problem in runs_and_cases:
+        f = run.figures
+        measured = f["stiffness"]
+        ok = (
+            math.isfinite(measured)
+            and abs(measured / K - 1) <= STIFFNESS_TOLERANCE
+            and f["final_speed"] < 2e-3
+            and f["off_axis"] <= 0.2 * abs(f["deflection"]) + 1e-4
+        )
+        posture, why = _posture_ok(f)
+        ok = ok and posture
+        passed += ok
+        line = (
+            f"along {axis_label}: measured {fmt(measured, unit)}, commanded {fmt(K, unit)}, "
+            f"±{STIFFNESS_TOLERANCE:.0%} allowed{why}{problem}"
+        )
+        if not ok and f["final_speed"] >= 2e-3:
+            line += " (the tip was still moving after 2 s)"
+        lines.append(line)
+    return Outcome(passed / len(lines), f"static stiffness under a {load_unit} load: " + "; ".join(lines))
+
+
+@check("static stiffness (translation)", 4.0, CHECKS)
+def stiffness_translation(ctx) -> Outcome:
+    results = []
+    for K, axis, variant, label in STIFFNESS_CASES:
+        run, problem = _closed_loop(
+            ctx,
+            experiments.StaticPush(axis=axis, load=5.0, gains=_gains(K), variant=variant),
+            keep=f"stiffness_{label}",
+        )
+        results.append((run, (K, label), problem))
+    return _stiffness_outcome(results, "N/m", "5 N")
+
+
+@check("static stiffness (rotation)", 2.0, CHECKS)
+def stiffness_rotation(ctx) -> Outcome:
+    results = []
+    for K_ori, axis, label in ((30.0, 3, "x"), (80.0, 5, "z")):
+        gains = (1000.0, K_ori, 2.0 * math.sqrt(1000.0 * 6.0), 10.0)
+        run, problem = _closed_loop(ctx, experiments.StaticPush(axis=axis, load=0.5, gains=gains))
+        results.append((run, (K_ori, label), problem))
+    return _stiffness_outcome(results, "N·m/rad", "0.5 N·m")
+
+
+@check("damping", 2.0, CHECKS)
+def damping(ctx) -> Outcome:
+    high, problem_high = _closed_loop(ctx, experiments.StepResponse(gains=(500.0, 50.0, 150.0, 10.0)))
+    low, problem_low = _closed_loop(ctx, experiments.StepResponse(gains=(500.0, 50.0, 30.0, 10.0)))
+    h, l = high.figures, low.figures
+    ok_high = h["overshoot"] < 0.15 and h["final_error"] < 1e-3
+    ok_low = l["overshoot"] > h["overshoot"] + 0.15 and l["final_error"] < 2e-3
+    return Outcome(
+        0.5 * ok_high + 0.5 * ok_low,
+        f"1 cm step: overshoot {fmt(h['overshoot'] * 100, '%')} with D = 150 N·s/m (< 15 % expected) and "
+        f"{fmt(l['overshoot'] * 100, '%')} with D = 30 N·s/m (at least 15 points more expected: less "
+        f"damping must ring more){problem_high or problem_low}",
+    )
+
+
+@check("gravity compensation", 2.0, CHECKS)
+def gravity(ctx) -> Outcome:
+    run, problem = _closed_loop(ctx, experiments.Hold(gains=(60.0, 6.0, 40.0, 2.0), variant={"probe_mass": 1.0}))
+    f = run.figures
+    ok = f["position_drift"] < 3e-3
+    return Outcome(
+        float(ok),
+        f"holding home with soft gains (K = 60 N/m) and a 1.0 kg probe: the tip sagged "
+        f"{fmt(f['position_drift'] * 1e3, 'mm')} (< 3 mm: the arm's weight must be compensated, not "
+        f"resisted by the spring){problem}",
+    )
+
+
+@check("nullspace posture", 2.0, CHECKS)
+def nullspace(ctx) -> Outcome:
+    run, problem = _closed_loop(ctx, experiments.NullspacePosture(offset=0.2))
+    f = run.figures
+    restored = f["posture_error_end"] < 0.5 * f["posture_error_start"]
+    still = f["tip_excursion"] < 3e-3 and f["tip_error_end"] < 2e-3
+    return Outcome(
+        0.5 * restored + 0.5 * still,
+        f"elbow moved {fmt(f['posture_error_start'], 'rad')} in the nullspace: after 3 s the posture is "
+        f"{fmt(f['posture_error_end'], 'rad')} from home (less than half the start expected) and the tip "
+        f"moved at most {fmt(f['tip_excursion'] * 1e3, 'mm')} (< 3 mm){problem}",
+    )
+
+
+STEP4_SOFT = (200.0, 20.0, 40.0, 4.0)
+STEP4_STIFF = (2000.0, 200.0, 100.0, 10.0)
+
+
+@check("compliant vs stiff contact (Step 4)", 2.0, CHECKS)
+def step4(ctx) -> Outcome:
+    ctx.require("ImpedanceController", "run_impedance_control")
+    soft, problem_soft = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_SOFT), keep="step4_soft")
+    stiff, problem_stiff = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF), keep="step4_stiff")
+    s, k = soft.figures, stiff.figures
+    steady_ok = all(
+        abs(f["steady_force"] - f["expected_steady_force"]) <= 0.2 * f["expected_steady_force"] for f in (s, k)
+    )
+    order_ok = s["peak_force"] < k["peak_force"] and s["steady_force"] < k["steady_force"]
+    history_ok, history_why = _history_ok(soft, ("time", "x", "x_des", "force", "torque"))
+    score = 0.5 * steady_ok + 0.25 * order_ok + 0.25 * history_ok
+    return Outcome(
+        score,
+        f"steady press force {fmt(s['steady_force'], 'N')} (K x penetration = "
+        f"{fmt(s['expected_steady_force'], 'N')}) soft, {fmt(k['steady_force'], 'N')} "
+        f"({fmt(k['expected_steady_force'], 'N')}) stiff, ±20 % allowed; peak {fmt(s['peak_force'], 'N')} "
+        f"soft vs {fmt(k['peak_force'], 'N')} stiff (compliant must be lower){history_why}"
+        f"{problem_soft or problem_stiff}",
+    )
+
+
+def _history_ok(run, keys) -> tuple[bool, str]:
+    returned = run.returned
+    if not isinstance(returned, dict) or "dict" not in returned:
+        return False, "; run_impedance_control did not return a dict"
+    history = returned["dict"]
+    steps = len(run.trace)
+    missing = [key for key in keys if key not in history or "array" not in history[key]]
+    if missing:
+        return False, f"; the returned history lacks {', '.join(missing)}"
+    wrong = [key for key in keys if len(history[key]["array"]) != steps]
+    if wrong:
+        return False, f"; history {', '.join(wrong)} should have one row per step ({steps})"
+    return True, ""
+
+
+@check("torques within actuator limits", 1.0, CHECKS)
+def torque_limits(ctx) -> Outcome:
+    ctx.require("ImpedanceController", "run_impedance_control")
+    stiff, _ = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF))
+    excess = stiff.figures["torque_excess"]
+    model = scene.load_model()
+    limits = ", ".join(f"{hi:g}" for hi in model.actuator_ctrlrange[:, 1])
+    return Outcome(
+        float(excess < 1e-6),
+        f"in the stiff Step 4 run your torques exceeded the actuators' ctrlrange by up "
+        f"to {fmt(excess, 'N·m')} (limits ±[{limits}] N·m: clip each joint to its own range)",
+    )

@@ -1,0 +1,110 @@
+"""Surface following (20 points): slide round circles on the table, pressing with a set force.
+
+The lab's circle (5 cm, 5 N) and two hidden ones (other radius, centre,
+force, table height, friction, probe mass). The path is judged by the radial
+error of the circle, not by the distance to the current waypoint: a staircase
+of set-points lags by about v·D/K along the path, which is not a bug.
+
+Contact and force are judged while the tip travels along the path: a tip
+that does not go round (less than half the circle) scores nothing for that
+path, however well it presses.
+
+Why the thresholds are where they are (the reference's figures in brackets):
+radial RMS error < 3 mm [0.3 mm]; at least 90 % of the circle travelled
+[96 %: the last set-points are still being reached when the run ends];
+contact kept in 99 % of the samples [100 %]; mean force within 0.5 N [0.01 N];
+force spread (std) < 1 N [0.02 N]: the default soft contact chatters with a
+std of ~10 N, a staircase set-point without interpolation ~0.5 N.
+"""
+
+from __future__ import annotations
+
+import math
+
+from forcelab import experiments
+from grader.runner import Outcome, check, fmt
+
+CHECKS: list = []
+PATHS = {
+    "the lab's circle": experiments.SurfaceFollow(),
+    "hidden circle A": experiments.SurfaceFollow(
+        radius=0.03, center_offset=(0.03, -0.02), force=8.0, variant={"table_top_z": 0.42, "friction": 0.3}
+    ),
+    "hidden circle B": experiments.SurfaceFollow(
+        radius=0.06, center_offset=(-0.02, 0.02), force=4.0, variant={"friction": 0.2, "probe_mass": 0.6}
+    ),
+}
+
+
+def _follow(ctx, label: str) -> Outcome:
+    ctx.require("surface_following", "ForceController")
+    experiment = PATHS[label]
+    run = ctx.run(experiment, keep=label)
+    f = run.figures
+    problem = f" ({run.problem()})" if run.problem() else ""
+    what = f"{label} (radius {fmt(experiment.radius * 100, 'cm')}, {fmt(experiment.force, 'N')})"
+    if not f.get("contact"):
+        return Outcome(0.0, f"{what}: the tip never touched the table{problem}")
+    circle = 2 * math.pi
+    if f["angle_swept"] < 0.5 * circle:
+        return Outcome(
+            0.0,
+            f"{what}: the tip went only {fmt(math.degrees(f['angle_swept']), '°')} round the circle "
+            f"while in contact, so it did not follow the path{problem}",
+        )
+    path_ok = f["radial_rms"] < 3e-3 and f["angle_swept"] >= 0.9 * circle
+    contact_ok = f["contact_kept"] >= 0.99
+    mean_ok = abs(f["force_mean"] - experiment.force) <= 0.5
+    std_ok = f["force_std"] < 1.0
+    score = 0.3 * path_ok + 0.3 * contact_ok + 0.25 * mean_ok + 0.15 * std_ok
+    return Outcome(
+        score,
+        f"{what}: radial error {fmt(f['radial_rms'] * 1e3, 'mm')} RMS (< 3 mm), "
+        f"{fmt(math.degrees(f['angle_swept']), '°')} of the circle travelled (>= 324°); contact kept "
+        f"{fmt(f['contact_kept'] * 100, '%')} of the time (>= 99 %); normal force "
+        f"{fmt(f['force_mean'], 'N')} mean (target {fmt(experiment.force, 'N')} ± 0.5 N), "
+        f"{fmt(f['force_std'], 'N')} std (< 1 N){problem}",
+    )
+
+
+@check("the lab's circle (5 cm, 5 N)", 7.0, CHECKS)
+def lab_circle(ctx) -> Outcome:
+    return _follow(ctx, "the lab's circle")
+
+
+@check("hidden circle A", 6.0, CHECKS)
+def hidden_a(ctx) -> Outcome:
+    return _follow(ctx, "hidden circle A")
+
+
+@check("hidden circle B", 6.0, CHECKS)
+def hidden_b(ctx) -> Outcome:
+    return _follow(ctx, "hidden circle B")
+
+
+@check("the returned history", 1.0, CHECKS)
+def history(ctx) -> Outcome:
+    ctx.require("surface_following", "ForceController")
+    run = ctx.run(PATHS["the lab's circle"])
+    keys = ("time", "x", "y", "z", "force_z")
+    returned = run.returned
+    if not isinstance(returned, dict) or "dict" not in returned:
+        return Outcome(0.0, "surface_following did not return a dict")
+    history = returned["dict"]
+    missing = [key for key in keys if "array" not in history.get(key, {})]
+    if missing:
+        return Outcome(0.0, f"the returned history lacks {', '.join(missing)}")
+    lengths = {len(history[key]["array"]) for key in keys}
+    if lengths != {len(run.trace)}:
+        return Outcome(0.5, f"history arrays should have one row per step ({len(run.trace)}); got {sorted(lengths)}")
+    force_z = history["force_z"]["array"]
+    pushing = float((force_z[-100:] < 0).mean()) if len(force_z) else 0.0
+    return Outcome(
+        0.5 + 0.5 * (pushing > 0.9),
+        "keys time, x, y, z, force_z, one row per step; force_z "
+        + (
+            "is negative while pushing down (world z, force on the table)"
+            if pushing > 0.9
+            else "should be the measured world-z force on the table, negative while pushing down"
+        ),
+    )

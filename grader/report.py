@@ -1,0 +1,26 @@
+"""Grades as text: the rubric table a terminal shows."""
+
+from __future__ import annotations
+
+import textwrap
+
+from grader.rubric import CRITERIA, TITLES, Grade
+
+
+def rubric_table(grade: Grade, details: bool = True, width: int = 100) -> str:
+    lines = [f"{'criterion':<26}{'score':>8}{'max':>6}", "-" * 40]
+    for name in CRITERIA:
+        result = grade.criteria.get(name)
+        if result is None:
+            continue
+        lines.append(f"{TITLES[name]:<26}{result.score:>8.2f}{result.max:>6.0f}")
+        if details:
+            for note in result.notes:
+                lines.extend(textwrap.wrap(f"note: {note}", width, initial_indent="    ", subsequent_indent="      "))
+            for check in result.checks:
+                mark = "ok " if check.score >= check.max - 1e-9 else ("~  " if check.score > 0 else "X  ")
+                head = f"  {mark}{check.name} ({check.score:g}/{check.max:g}): "
+                lines.extend(textwrap.wrap(head + check.message, width, subsequent_indent="       "))
+    lines.append("-" * 40)
+    lines.append(f"{'total':<26}{grade.total:>8.2f}{100:>6}")
+    return "\n".join(lines)

@@ -1,0 +1,227 @@
+"""The machinery every criterion's checks use: requests to the student's process, replay, measurement.
+
+A check is a function ``check(ctx) -> Outcome`` registered with :func:`check`
+in one of the modules of :mod:`grader.checks`. It asks the student's process
+for values (``ctx.query``) or for a closed-loop run (``ctx.run``), which this
+module replays in the grader's own simulation and measures with the
+experiment's own ``measure`` (the same code the notebooks use), then it
+compares the figures with its thresholds and says, in physical terms, what
+it measured and what it expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from forcelab import experiments, sim
+from grader.rubric import CheckResult, CriterionResult
+from grader.sandbox import Sandbox, WorkerCrashed, WorkerTimeout
+
+SECONDS_PER_STEP_ALLOWED = 0.0015  # [s] a student's controller may take this long per control step (~25x the reference)
+SECONDS_BASE_ALLOWED = 5.0  # [s] plus this, per request
+
+
+class StudentError(Exception):
+    """The student's code raised, or returned something unusable; the message says what, for the student."""
+
+
+@dataclasses.dataclass
+class Outcome:
+    fraction: float  # [0, 1] of the check's points
+    message: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    name: str
+    points: float
+    function: Callable[[Context], Outcome]
+    needed_by: tuple[str, ...] = ()  # later criteria that substitute the reference when this check fails
+
+
+def check(name: str, points: float, registry: list, needed_by: tuple[str, ...] = ()):
+    """Register ``function(ctx) -> Outcome`` as a check worth ``points`` in ``registry``."""
+
+    def register(function):
+        registry.append(Check(name, points, function, needed_by))
+        return function
+
+    return register
+
+
+@dataclasses.dataclass
+class Run:
+    """A closed-loop run, as the grader replayed and measured it."""
+
+    experiment: experiments.Experiment
+    figures: dict[str, float]
+    trace: sim.Trace
+    returned: object  # what the student's function returned (sanitized data), or None
+    error: str | None  # the student's exception during the run, if any
+    diverged: bool  # the student's process's state did not match the replay
+    bad_ctrl: bool  # NaN/inf torques were written into ctrl
+
+    def problem(self) -> str:
+        """A sentence on what went wrong in the student's process, or ''."""
+        parts = []
+        if self.error:
+            parts.append(f"your code raised during the run: {last_line(self.error)}")
+        if self.bad_ctrl:
+            parts.append("your controller wrote NaN or inf torques into data.ctrl (MuJoCo applied zero instead)")
+        if self.diverged:
+            parts.append(
+                "your code changed the simulation state outside mj_step; the grader measured the replay of "
+                "the torques you applied"
+            )
+        return "; ".join(parts)
+
+
+def last_line(text: str) -> str:
+    lines = [line for line in str(text).strip().splitlines() if line.strip()]
+    return lines[-1].strip() if lines else str(text)
+
+
+class _SilentMujocoWarnings:
+    """MuJoCo prints warnings (e.g. NaN ctrl) on stderr; during a replay they are counted instead."""
+
+    def __enter__(self):
+        self.count = 0
+
+        def handler(message):
+            self.count += 1
+
+        mujoco.set_mju_user_warning(handler)
+        return self
+
+    def __exit__(self, *exc):
+        mujoco.set_mju_user_warning(None)
+
+
+class Context:
+    """What a check sees: the student's process (through the sandbox) and the grader's measurements."""
+
+    def __init__(self, sandbox: Sandbox, criterion: str):
+        self.sandbox = sandbox
+        self.criterion = criterion
+        self._runs: dict[str, Run] = {}
+        self.kept: dict[str, Run] = {}  # runs the feedback plots
+
+    # -- what the student defined ---------------------------------------------
+    def defined(self, name: str) -> bool:
+        self._ensure_started()
+        return any(name in module.get("names", []) for module in self.sandbox.load_report.values())
+
+    def require(self, *names: str) -> None:
+        """Raise StudentError unless every name is defined by the student's modules."""
+        self._ensure_started()
+        missing = [name for name in names if not self.defined(name) and not self._substituted(name)]
+        if missing:
+            errors = [
+                f"{module}.py: {error}"
+                for module, report in self.sandbox.load_report.items()
+                for error in report.get("errors", [])
+            ]
+            detail = f" (loading your code: {last_line(errors[0])})" if errors else ""
+            raise StudentError(f"{', '.join(missing)} is not defined in your code{detail}")
+
+    def _substituted(self, name: str) -> bool:
+        return name in self.sandbox.substitutes
+
+    def _ensure_started(self) -> None:
+        self.sandbox.ensure_started()
+
+    # -- requests ---------------------------------------------------------------
+    def query(self, message: dict, timeout: float = 30.0) -> dict:
+        answer = self.sandbox.request(message, timeout)
+        if "error" in answer:
+            raise StudentError(last_line(answer["error"]))
+        if "missing" in answer:
+            raise StudentError(f"{answer['missing']} is not defined in your code")
+        return answer
+
+    def run(self, experiment: experiments.Experiment, keep: str | None = None) -> Run:
+        """Run ``experiment`` with the student's code, replay it here, and measure it (cached per experiment)."""
+        spec = experiment.spec()
+        key = json.dumps(spec, sort_keys=True, default=str)
+        if key not in self._runs:
+            self._runs[key] = self._run(experiment, spec)
+        run = self._runs[key]
+        if keep:
+            self.kept[keep] = run
+        return run
+
+    def _run(self, experiment, spec) -> Run:
+        timeout = SECONDS_BASE_ALLOWED + SECONDS_PER_STEP_ALLOWED * experiment.max_steps
+        answer = self.sandbox.request({"op": "experiment", "spec": spec}, timeout)
+        if "ctrl" not in answer:
+            raise StudentError(last_line(answer.get("error", "the run returned nothing")))
+        model, data = sim.start(experiment.episode)
+        ctrl = np.asarray(answer["ctrl"], dtype=float)
+        if ctrl.ndim != 2 or ctrl.shape[1] != model.nu or len(ctrl) > experiment.max_steps:
+            raise StudentError("the run's torques could not be read back")
+        with _SilentMujocoWarnings():
+            trace, final_qpos = sim.replay(experiment.episode, ctrl)
+        student_qpos = np.asarray(answer.get("final_qpos", np.zeros(0)), dtype=float)
+        diverged = student_qpos.shape != final_qpos.shape or not np.array_equal(student_qpos, final_qpos)
+        figures = experiment.measure(trace, model, data)
+        return Run(
+            experiment,
+            figures,
+            trace,
+            answer.get("returned"),
+            answer.get("error"),
+            bool(diverged),
+            bool(len(ctrl) and not np.all(np.isfinite(ctrl))),
+        )
+
+
+def run_criterion(
+    name: str, max_points: float, checks: list[Check], sandbox: Sandbox, notes: list[str] | None = None
+) -> tuple[CriterionResult, set[str]]:
+    """Run every check of one criterion; returns the result and the names of checks that failed."""
+    result = CriterionResult(name, max_points, notes=list(notes or []))
+    failed: set[str] = set()
+    started = time.perf_counter()
+    context = Context(sandbox, name)
+    for spec in checks:
+        try:
+            outcome = spec.function(context)
+            fraction = min(1.0, max(0.0, float(outcome.fraction))) if math.isfinite(outcome.fraction) else 0.0
+            message = outcome.message
+        except StudentError as error:
+            fraction, message = 0.0, str(error)
+        except WorkerTimeout as error:
+            fraction = 0.0
+            message = f"timed out: your code did not finish in time ({error}); an infinite loop, or very slow code?"
+        except WorkerCrashed as error:
+            fraction, message = 0.0, f"your code crashed the Python process that ran it ({error})"
+        score = round(spec.points * fraction, 3)
+        if score < spec.points - 1e-9:
+            failed.add(spec.name)
+        result.checks.append(CheckResult(spec.name, score, spec.points, message))
+    result.seconds = time.perf_counter() - started
+    result.figures = context.kept
+    return result, failed
+
+
+def fmt(value: float, unit: str = "", digits: int = 3) -> str:
+    """A number for a student to read: 3 significant digits and its unit."""
+    if value is None or not math.isfinite(value):
+        return "not measurable" if value is None or math.isnan(value) else ("∞" if value > 0 else "-∞")
+    if value == 0 or 1e-3 <= abs(value) < 1e5:
+        decimals = max(0, digits - 1 - int(math.floor(math.log10(abs(value))))) if value else 0
+        text = f"{round(value, decimals):.{decimals}f}"
+    else:
+        text = f"{value:.{digits}g}"
+    return f"{text} {unit}".strip()
+
+
+def within(measured: float, expected: float, relative: float) -> bool:
+    return math.isfinite(measured) and abs(measured - expected) <= relative * abs(expected)

@@ -1,0 +1,309 @@
+"""Running a student's code in its own process, and talking to it.
+
+:class:`Sandbox` starts ``python -m forcelab.harness`` in a fresh process
+group with resource limits and a scratch working directory, sends it the
+student's code, and then one request per check, each with a time limit. A
+check whose request times out, or whose process dies, raises
+:class:`WorkerTimeout` / :class:`WorkerCrashed`; the sandbox then starts a
+fresh process for the next request, so one bad check never takes the others
+down.
+
+The process may call back (``ref_call``) for a *remote substitute* - the
+reference Jacobian or ForceController standing in for a part of the student's
+code that failed its own checks. :class:`ReferenceService` answers those
+calls here, with the reference running on a mirror of the student's episode
+(kept in sync by replaying the torques the student applied).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import mujoco
+import numpy as np
+
+from forcelab import experiments, scene, sim, wire
+from grader import reference
+
+
+@dataclasses.dataclass(frozen=True)
+class Limits:
+    """Resource limits of a student's process. Why these numbers: see the README's grading section."""
+
+    memory_bytes: int = 3 * 1024**3  # [B] address space; MuJoCo + numpy need ~0.5 GB
+    cpu_seconds: int = 600  # [s] CPU time over the process's whole life (per criterion)
+    file_bytes: int = 64 * 1024**2  # [B] largest file it may write (its output log included)
+    load_timeout: float = 60.0  # [s] to import the student's modules
+
+
+class WorkerTimeout(RuntimeError):
+    """The student's process did not answer in time (it was killed)."""
+
+
+class WorkerCrashed(RuntimeError):
+    """The student's process died (exit, signal, out of memory)."""
+
+
+def _limit_resources(limits: Limits):
+    def apply():
+        os.setsid()  # own process group: killing the group kills whatever it started
+        for which, value in (
+            (resource.RLIMIT_AS, limits.memory_bytes),
+            (resource.RLIMIT_CPU, limits.cpu_seconds),
+            (resource.RLIMIT_FSIZE, limits.file_bytes),
+            (resource.RLIMIT_CORE, 0),
+        ):
+            resource.setrlimit(which, (value, value))
+
+    return apply
+
+
+def _worker_environment(workdir: str) -> dict:
+    keep = {k: os.environ[k] for k in ("PATH", "LANG", "LC_ALL", "MUJOCO_GL", "VIRTUAL_ENV") if k in os.environ}
+    return keep | {
+        "HOME": workdir,
+        "TMPDIR": workdir,
+        "PYTHONHASHSEED": "0",
+        "PYTHONDONTWRITEBYTECODE": "1",
+        "OMP_NUM_THREADS": "1",
+        "OPENBLAS_NUM_THREADS": "1",
+        "MKL_NUM_THREADS": "1",
+        "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
+    }
+
+
+class ReferenceService:
+    """Answers a student process's calls to remote substitutes, with the reference in this process."""
+
+    def __init__(self):
+        self._models: dict[str, mujoco.MjModel] = {}
+        self.episode: sim.Episode | None = None
+        self._mirror = None  # (model, data, reference controller) of the current experiment
+
+    def begin_experiment(self, spec: dict | None) -> None:
+        self.episode = experiments.make(spec).episode if spec else None
+        self._mirror = None
+
+    def _model(self, variant: dict | None) -> mujoco.MjModel:
+        key = repr(sorted((variant or {}).items()))
+        if key not in self._models:
+            self._models[key] = scene.load_model(variant)
+        return self._models[key]
+
+    def handle(self, call: dict):
+        target = call.get("target")
+        if target == "ForceController":
+            return self._force_controller(call)
+        raise ValueError(f"no remote substitute for {target!r}")
+
+    def _force_controller(self, call: dict):
+        if call["method"] == "__init__" or self._mirror is None:
+            model, data = sim.start(self.episode)
+            ids = scene.ids(model)
+            controller = reference.namespace()["ForceController"](model, data, ids["ee_body"], ids["force_sensor"])
+            self._mirror = [model, data, controller, None]
+            self._saved = mujoco.MjData(model)  # the state before a speculative step (allocated once: MjData is costly)
+        model, data, controller, ahead = self._mirror
+        pending = np.asarray(call.get("pending_ctrl", np.zeros((0, model.nu))), dtype=float).reshape(-1, model.nu)
+        if ahead is not None:  # the mirror was stepped ahead with the torques last returned
+            saved, tau = ahead
+            self._mirror[3] = None
+            if len(pending) and np.array_equal(pending[0], tau):
+                pending = pending[1:]
+            else:
+                mujoco.mj_copyData(data, model, saved)
+        for row in pending:
+            data.ctrl[:] = row
+            mujoco.mj_step(model, data)
+        method, args = call["method"], call.get("args", [])
+        if method == "__init__":
+            return None
+        if method == "__getattr__":
+            return _plain(getattr(controller, str(args[0])))
+        if method == "__setattr__":
+            setattr(controller, str(args[0]), args[1])
+            return None
+        if method not in ("compute_torques", "get_measured_force", "set_force_axis"):
+            raise AttributeError(f"ForceController has no method {method!r}")
+        result = getattr(controller, method)(*args)
+        if method != "compute_torques":
+            return _plain(result)
+        tau = np.asarray(result, dtype=float)
+        saved = self._saved
+        mujoco.mj_copyData(saved, model, data)
+        data.ctrl[:] = tau
+        mujoco.mj_step(model, data)
+        self._mirror[3] = (saved, tau)
+        return {"tau": tau, "force_after": np.asarray(controller.get_measured_force(), dtype=float)}
+
+
+def _plain(value):
+    if isinstance(value, (np.ndarray, float, int, str, bool)) or value is None:
+        return value
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return str(value)
+
+
+class Sandbox:
+    """A student's code in its own process. Use as a context manager."""
+
+    def __init__(
+        self,
+        modules: dict[str, list[str]],
+        substitutes: dict | None = None,
+        limits: Limits | None = None,
+        isolated: bool = True,
+    ):
+        self.modules = modules
+        self.substitutes = dict(substitutes or {})
+        self.limits = limits or Limits()
+        self.isolated = isolated
+        self.reference = ReferenceService()
+        self.load_report: dict = {}
+        self.starts = 0
+        self._process: subprocess.Popen | None = None
+        self._workdir: str | None = None
+        self._harness = None
+        self._load_failure: str | None = None  # a load that timed out or crashed is not retried
+
+    # -- life cycle ----------------------------------------------------------
+    def __enter__(self) -> Sandbox:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _start(self) -> None:
+        self.starts += 1
+        self._workdir = tempfile.mkdtemp(prefix="forcelab-student-")
+        if not self.isolated:
+            from forcelab import harness
+
+            self._harness = harness.Harness(self._workdir, _DirectChannel(self.reference))
+        else:
+            request_r, request_w = os.pipe()
+            response_r, response_w = os.pipe()
+            self._process = subprocess.Popen(
+                [sys.executable, "-m", "forcelab.harness", str(request_r), str(response_w), self._workdir],
+                pass_fds=(request_r, response_w),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                cwd=self._workdir,
+                env=_worker_environment(self._workdir),
+                preexec_fn=_limit_resources(self.limits),
+            )
+            os.close(request_r)
+            os.close(response_w)
+            self._request_fd, self._response_fd = request_w, response_r
+        report = self._exchange(
+            {"op": "load", "modules": self.modules, "substitutes": self.substitutes}, self.limits.load_timeout
+        )
+        self.load_report = report.get("modules", {})
+
+    def close(self) -> None:
+        if self._process is not None:
+            try:
+                wire.send(self._request_fd, {"op": "exit"})
+            except OSError:
+                pass
+            self._kill()
+        self._harness = None
+        if self._workdir:
+            shutil.rmtree(self._workdir, ignore_errors=True)
+            self._workdir = None
+
+    def _kill(self) -> None:
+        process, self._process = self._process, None
+        if process is None:
+            return
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        process.wait()
+        for fd in (self._request_fd, self._response_fd):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    # -- requests ------------------------------------------------------------
+    def ensure_started(self) -> None:
+        """Start the student's process (and load the code) unless it is running."""
+        if self._load_failure is not None:
+            raise WorkerCrashed(self._load_failure)
+        if self._process is None and self._harness is None:
+            try:
+                self._start()
+            except (WorkerTimeout, WorkerCrashed) as error:
+                self._load_failure = f"while loading your code: {error}"
+                raise WorkerCrashed(self._load_failure) from None
+
+    def request(self, message: dict, timeout: float) -> dict:
+        """Send one request; its answer, or WorkerTimeout / WorkerCrashed (the process is then replaced)."""
+        self.ensure_started()
+        self.reference.begin_experiment(message.get("spec"))
+        return self._exchange(message, timeout)
+
+    def _exchange(self, message: dict, timeout: float) -> dict:
+        if self._harness is not None:
+            return self._direct(message)
+        deadline = time.monotonic() + timeout
+        try:
+            wire.send(self._request_fd, message)
+            while True:
+                answer = wire.recv(self._response_fd, max(0.0, deadline - time.monotonic()))
+                if not isinstance(answer, dict):
+                    raise wire.WireError("the student's process sent something that is not a message")
+                if answer.get("op") != "ref_call":
+                    return answer
+                try:
+                    reply = {"result": self.reference.handle(answer)}
+                except Exception as error:  # noqa: BLE001
+                    reply = {"error": f"{type(error).__name__}: {error}"}
+                wire.send(self._request_fd, reply)
+        except wire.WireTimeout:
+            self._kill()
+            raise WorkerTimeout(f"no answer within {timeout:g} s") from None
+        except (wire.WireError, OSError) as error:
+            status = self._exit_status()
+            raise WorkerCrashed(status or str(error)) from None
+
+    def _exit_status(self) -> str:
+        process = self._process
+        if process is None:
+            return ""
+        try:
+            code = process.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            code = None
+        self._kill()
+        if code is None:
+            return "the process stopped answering"
+        if code < 0:
+            return f"the process was killed by signal {signal.Signals(-code).name}"
+        return f"the process exited with code {code}"
+
+    def _direct(self, message: dict) -> dict:
+        handler = getattr(self._harness, f"op_{message['op']}")
+        return handler(message)
+
+
+class _DirectChannel:
+    """In-process stand-in for the pipe (the benchmark's 'no isolation' mode)."""
+
+    def __init__(self, reference_service: ReferenceService):
+        self.reference_service = reference_service
+
+    def call_grader(self, message):
+        return self.reference_service.handle(message)

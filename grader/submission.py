@@ -1,0 +1,88 @@
+"""What a student handed in: the lab's notebooks, one notebook, or the three code artifacts.
+
+Reading a submission never runs it: notebooks are parsed as JSON, code cells
+collected by their export markers (:mod:`forcelab.export`), the analysis
+answers read with ``ast.literal_eval``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from forcelab import export
+
+MODULES = export.MODULES
+
+
+@dataclasses.dataclass
+class Submission:
+    path: Path
+    kind: str  # "notebooks" | "code"
+    modules: dict[str, list[str]]  # module -> source of each of its cells, in order
+    answers: dict | None = None
+    answers_problem: str | None = None  # why ``answers`` is None
+    problems: list[str] = dataclasses.field(default_factory=list)  # unreadable files and the like
+
+    def modules_for(self, names) -> dict[str, list[str]]:
+        return {name: self.modules[name] for name in names if name in self.modules}
+
+
+class SubmissionError(ValueError):
+    """Nothing gradable at that path."""
+
+
+def load(path: str | Path) -> Submission:
+    path = Path(path)
+    if path.is_file() and path.suffix == ".ipynb":
+        return _from_notebooks(path, [path])
+    if path.is_dir():
+        notebooks = [path / name for name in export.NOTEBOOKS if (path / name).exists()]
+        if notebooks:
+            return _from_notebooks(path, notebooks)
+        artifacts = {name: path / f"{name}.py" for name in MODULES if (path / f"{name}.py").exists()}
+        if artifacts:
+            return _from_code(path, artifacts)
+        others = sorted(p.name for p in path.glob("*.ipynb"))
+        if others:
+            return _from_notebooks(path, [path / name for name in others])
+        raise SubmissionError(
+            f"{path} holds none of the lab's notebooks ({', '.join(export.NOTEBOOKS)}) "
+            f"and none of its code files ({', '.join(m + '.py' for m in MODULES)})"
+        )
+    raise SubmissionError(f"{path} is neither a notebook nor a folder")
+
+
+def _from_notebooks(root: Path, notebooks: list[Path]) -> Submission:
+    submission = Submission(root, "notebooks", {})
+    answers_seen = False
+    for path in notebooks:
+        try:
+            notebook = export.read_notebook(path)
+        except export.NotebookError as error:
+            submission.problems.append(str(error))
+            continue
+        for module, cells in export.exported_code(notebook).items():
+            if module in MODULES:
+                submission.modules.setdefault(module, []).extend(cells)
+        if export.answers_cell(notebook) is not None:
+            answers_seen = True
+            try:
+                submission.answers = export.read_answers(notebook)
+                submission.answers_problem = None
+            except export.AnswersError as error:
+                submission.answers, submission.answers_problem = None, f"{path.name}: {error}"
+    if not answers_seen and submission.answers_problem is None:
+        unreadable = [p for p in submission.problems if "06_analysis" in p]
+        submission.answers_problem = unreadable[0] if unreadable else "the analysis answers were not submitted"
+    return submission
+
+
+def _from_code(root: Path, artifacts: dict[str, Path]) -> Submission:
+    submission = Submission(root, "code", {}, answers_problem="not submitted (code files carry no analysis)")
+    for module, path in artifacts.items():
+        try:
+            submission.modules[module] = [path.read_text(encoding="utf-8", errors="replace")]
+        except OSError as error:
+            submission.problems.append(f"{path.name} could not be read: {error}")
+    return submission
