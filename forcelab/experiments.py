@@ -60,6 +60,7 @@ class Result:
     figures: dict[str, float]
     trace: sim.Trace
     returned: object
+    fault: str | None = None  # the run was stopped early by the torque-limit safety rule
 
 
 class Experiment:
@@ -85,7 +86,9 @@ class Experiment:
         """Drive and measure in this process (the notebooks' way)."""
         run = sim.record_run(self.episode, lambda model, data: self.drive(lab, model, data), self.max_steps)
         model, data = sim.start(self.episode)
-        return Result(self.measure(run.trace, model, data), run.trace, run.returned)
+        if run.fault:
+            print(f"{type(self).__name__}: the run was stopped early: {run.fault}")
+        return Result(self.measure(run.trace, model, data), run.trace, run.returned, run.fault)
 
     def spec(self) -> dict:
         """JSON-able description: ``make(spec)`` rebuilds the experiment."""
@@ -106,6 +109,13 @@ def _force_controller(lab: Lab, model, data, axis="z", overrides=None):
     for name, value in (overrides or {}).items():
         setattr(controller, name, value)
     return controller
+
+
+def _with_start(variant: dict | None, start_offset) -> scene.SceneVariant:
+    variant = dict(variant or {})
+    if start_offset is not None:
+        variant["home_offset"] = start_offset
+    return scene.SceneVariant.from_dict(variant)
 
 
 def _hold(controller, model, data, x_des, quat_des, steps):
@@ -130,10 +140,7 @@ class Hold(Experiment):
 
     @property
     def episode(self):
-        variant = dict(self.variant or {})
-        if self.start_offset is not None:
-            variant["home_offset"] = self.start_offset
-        return sim.Episode(variant=scene.SceneVariant.from_dict(variant))
+        return sim.Episode(variant=_with_start(self.variant, self.start_offset))
 
     def drive(self, lab, model, data):
         x_home, quat_home = tasks.home_pose(model, data)
@@ -142,12 +149,22 @@ class Hold(Experiment):
 
     def measure(self, trace, model, data):
         x_home, quat_home = tasks.home_pose(model, data)
+        if not len(trace):
+            return {
+                "position_drift": float("inf"),
+                "orientation_drift": float("inf"),
+                "posture_error": float("inf"),
+                "nullspace_posture_error": float("inf"),
+                "max_position_error": float("inf"),
+                "torque_excess": float("inf"),
+            }
         end = _settled(trace, 0.05)
         q_home = model.key(scene.HOME_KEY).qpos
         return {
             "position_drift": float(metrics.position_error(trace, x_home, rows=end).mean()),  # [m]
             "orientation_drift": float(metrics.orientation_drift(trace, quat_home, rows=end).mean()),  # [rad]
             "posture_error": float(np.linalg.norm(trace.qpos[-1] - q_home)),  # [rad]
+            "nullspace_posture_error": metrics.nullspace_posture_error(model, trace.qpos[-1], q_home),  # [rad]
             "max_position_error": float(metrics.position_error(trace, x_home).max()),  # [m]
             "torque_excess": metrics.torque_limit_excess(trace, model.actuator_ctrlrange),  # [N·m]
         }
@@ -165,6 +182,7 @@ class StaticPush(Experiment):
     gains: tuple[float, float, float, float] | None = None
     duration: float = 2.0
     variant: dict | None = None
+    start_offset: tuple[float, ...] | None = None  # [rad] start away from home: the controller recovers first
     kind = "static_push"
 
     @property
@@ -172,7 +190,7 @@ class StaticPush(Experiment):
         wrench = np.zeros(6)
         wrench[self.axis] = self.load
         return sim.Episode(
-            variant=scene.SceneVariant.from_dict(self.variant),
+            variant=_with_start(self.variant, self.start_offset),
             tip_force=tuple(wrench[:3]) if self.axis < 3 else None,
             tip_torque=tuple(wrench[3:]) if self.axis >= 3 else None,
         )
@@ -184,6 +202,15 @@ class StaticPush(Experiment):
 
     def measure(self, trace, model, data):
         x_home, quat_home = tasks.home_pose(model, data)
+        if len(trace) < 3:
+            return {
+                "posture_error": float("inf"),
+                "nullspace_posture_error": float("inf"),
+                "deflection": 0.0,
+                "stiffness": float("inf"),
+                "off_axis": float("inf"),
+                "final_speed": float("inf"),
+            }
         end = _settled(trace, 0.1)
         if self.axis < 3:
             deflection = trace.tip_pos[end, self.axis].mean() - x_home[self.axis]  # [m]
@@ -196,7 +223,8 @@ class StaticPush(Experiment):
         stiffness = self.load / deflection if abs(deflection) > 1e-12 else float("inf")
         q_home = model.key(scene.HOME_KEY).qpos
         return {
-            "posture_error": float(np.linalg.norm(trace.qpos[-1] - q_home)) if len(trace) else 0.0,  # [rad]
+            "posture_error": float(np.linalg.norm(trace.qpos[-1] - q_home)),  # [rad]
+            "nullspace_posture_error": metrics.nullspace_posture_error(model, trace.qpos[-1], q_home),  # [rad]
             "deflection": float(deflection),
             "stiffness": float(stiffness),  # [N/m] or [N·m/rad]
             "off_axis": float(np.linalg.norm(off_axis)),
@@ -235,28 +263,49 @@ def _rotation_vector(quat_from, quat_to) -> np.ndarray:
 
 @dataclasses.dataclass
 class StepResponse(Experiment):
-    """Step the set-point ``step`` [m] along x from home and watch the tip settle (damping)."""
+    """Hold home, then at ``step_time`` [s] step the set-point ``step`` [m] along x; watch the tip settle."""
 
     step: float = 0.01
     gains: tuple[float, float, float, float] | None = None
-    duration: float = 1.5
+    duration: float = 1.5  # [s] after the step
+    step_time: float = 0.0  # [s]
+    start_offset: tuple[float, ...] | None = None  # [rad] start away from home (recovered before the step)
     kind = "step_response"
+
+    @property
+    def episode(self):
+        return sim.Episode(variant=_with_start(None, self.start_offset))
+
+    @property
+    def max_steps(self):
+        return int(round((self.step_time + self.duration) / DT)) + 10
 
     def drive(self, lab, model, data):
         x_home, quat_home = tasks.home_pose(model, data)
         controller = _impedance_controller(lab, model, data, self.gains)
+        _hold(controller, model, data, x_home, quat_home, int(round(self.step_time / DT)))
         _hold(controller, model, data, x_home + np.array([self.step, 0, 0]), quat_home, int(round(self.duration / DT)))
 
     def measure(self, trace, model, data):
         x_home, _ = tasks.home_pose(model, data)
-        travel = trace.tip_pos[:, 0] - x_home[0]
+        after = slice(int(round(self.step_time / DT)), None)
+        travel = trace.tip_pos[after, 0] - x_home[0]
+        if len(travel) < 2:
+            return {
+                "overshoot": float("inf"),
+                "final_error": float("inf"),
+                "rise_time": float("inf"),
+                "nullspace_posture_error": float("inf"),
+            }
         end = _settled(trace, 0.1)
+        reached = travel >= 0.9 * self.step
         return {
             "overshoot": float(max(0.0, travel.max() - self.step) / self.step),  # [-] fraction of the step
-            "final_error": float(abs(travel[end].mean() - self.step)),  # [m]
-            "rise_time": float(trace.time[np.argmax(travel >= 0.9 * self.step)] - trace.time[0])
-            if (travel >= 0.9 * self.step).any()
-            else float("inf"),
+            "final_error": float(abs(trace.tip_pos[end, 0].mean() - x_home[0] - self.step)),  # [m]
+            "rise_time": float(np.argmax(reached) * DT) if reached.any() else float("inf"),  # [s]
+            "nullspace_posture_error": metrics.nullspace_posture_error(
+                model, trace.qpos[-1], model.key(scene.HOME_KEY).qpos
+            ),  # [rad]
         }
 
 
@@ -284,6 +333,7 @@ class NullspacePosture(Experiment):
         return {
             "posture_error_start": float(np.linalg.norm(trace.qpos[0] - q_home)),  # [rad]
             "posture_error_end": float(np.linalg.norm(trace.qpos[-1] - q_home)),  # [rad]
+            "nullspace_posture_error": metrics.nullspace_posture_error(model, trace.qpos[-1], q_home),  # [rad]
             "tip_excursion": float(distance.max() - distance[0]) if len(distance) else 0.0,  # [m] beyond the start
             "tip_error_end": float(distance[-1]) if len(distance) else 0.0,  # [m]
         }
@@ -445,6 +495,8 @@ class SensorReading(Experiment):
         return {"measured": np.array(readings)}
 
     def measure(self, trace, model, data):
+        if not len(trace):
+            return {f"{kind}_true_{axis}": float("nan") for kind in "ft" for axis in "xyz"}
         end = _settled(trace, 0.1)
         f_true = trace.contact_force[end].mean(axis=0)
         if self.tip_force is not None:

@@ -262,11 +262,13 @@ class Harness:
         try:
             with sim.recording(model, data, recorder, experiment.max_steps):
                 returned = experiment.drive(self.lab(), model, data)
+        except sim.TorqueLimitFault:
+            pass  # the grader finds the fault in its own replay of the commands
         except BaseException as caught:  # noqa: BLE001 - includes SystemExit and KeyboardInterrupt from student code
             error = student_traceback(caught, self.student_dir)
         finally:
             self.recorder = None
-        ctrl = np.array([row[7] for row in recorder.rows]).reshape(-1, model.nu)
+        ctrl = np.array(recorder.requested).reshape(-1, model.nu)
         return {"ctrl": ctrl, "final_qpos": np.array(data.qpos), "error": error, "returned": sanitize(returned)}
 
 
@@ -370,8 +372,18 @@ def serve(harness: Harness) -> None:
             channel.reply({"error": f"could not send the result: {error}"})
 
 
+class _NoSelfChecks:
+    """Graded code may not use the public self-checks (one of them holds a finite-difference Jacobian)."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "forcelab.selfcheck" or name.startswith("forcelab.selfcheck."):
+            raise ImportError("forcelab.selfcheck is for working in the notebooks; graded code cannot import it")
+        return None
+
+
 def main(argv: list[str]) -> None:
     request_fd, response_fd, workdir = int(argv[1]), int(argv[2]), argv[3]
+    sys.meta_path.insert(0, _NoSelfChecks())
     os.chdir(workdir)
     # The student's prints go to a file in the scratch folder, never into the protocol.
     log = os.open(os.path.join(workdir, "output.log"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)

@@ -104,3 +104,22 @@ def torque_limit_excess(trace: Trace, ctrlrange: np.ndarray) -> float:
         excess = np.maximum(requested - hi, lo - requested)
     excess = np.where(np.isfinite(excess), excess, np.inf)
     return float(max(0.0, excess.max()))
+
+
+def nullspace_posture_error(model, qpos, q_ref, body: str = "end_effector") -> float:
+    """|n . (q - q_ref)| [rad]: the part of the posture error the task cannot see (n: nullspace of J(q)).
+
+    For a 7-joint arm with a 6-D task, J (6, 7) has a one-dimensional nullspace
+    (the elbow's self-motion). A posture term that pulls towards ``q_ref``
+    drives this component to zero whatever the tip is doing.
+    """
+    import mujoco
+
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    jac_pos, jac_rot = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacBody(model, data, jac_pos, jac_rot, model.body(body).id)
+    _, _, vt = np.linalg.svd(np.vstack([jac_pos, jac_rot]))
+    return float(abs(vt[-1] @ (np.asarray(qpos, dtype=float) - np.asarray(q_ref, dtype=float))))

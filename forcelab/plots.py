@@ -104,3 +104,44 @@ def compare_runs(traces: dict, target=None, ax=None, title=None):
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     return ax
+
+
+def curves(x, series: dict, xlabel: str, ylabel: str, ax=None, title=None, styles: dict | None = None):
+    """Several curves against one abscissa: ``series`` is ``{label: (N,) values}`` (``styles``: ``{label: fmt}``)."""
+    ax = _axes(ax)
+    styles = styles or {}
+    for label, values in series.items():
+        ax.plot(x, values, styles.get(label, "-"), lw=1.2, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def tip_velocity_check(time, v_measured, v_predicted, ax=None, title=None):
+    """The tip's velocity (N, 3) [m/s], measured and predicted (e.g. by J qdot), one colour per world axis."""
+    ax = _axes(ax)
+    v_measured, v_predicted = np.asarray(v_measured), np.asarray(v_predicted)
+    for axis, name in enumerate("xyz"):
+        (line,) = ax.plot(time, v_measured[:, axis], lw=2.5, alpha=0.45, label=f"measured {name}")
+        ax.plot(time, v_predicted[:, axis], "--", lw=1.2, color=line.get_color(), label=f"J qdot, {name}")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("tip velocity [m/s]")
+    ax.set_title(title or "Tip velocity: measured vs predicted")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8, ncol=3)
+    return ax
+
+
+def plain_log_ticks(ax, ticks):
+    """Label both axes of a log-log plot with plain numbers at ``ticks`` (no 2x10^2-style minor labels)."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(FixedLocator(list(ticks)))
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(NullFormatter())
+    return ax

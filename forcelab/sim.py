@@ -93,6 +93,30 @@ class Trace:
         return -self.contact_force[:, 2]
 
 
+TORQUE_TOLERANCE = 1e-6  # [N·m] how far outside ctrlrange a commanded torque may be (rounding)
+
+
+class TorqueLimitFault(RuntimeError):
+    """A controller commanded a torque outside its actuator's range (or NaN): the run stops here.
+
+    A real torque-controlled arm's limit monitor stops the motion when a
+    command exceeds a joint's torque limit; the lab applies the same rule, so
+    ``compute_torques`` must clip each joint to ``model.actuator_ctrlrange``.
+    """
+
+
+def torque_fault(model: mujoco.MjModel, ctrl_requested: np.ndarray, time: float) -> str | None:
+    """Why ``ctrl_requested`` (nu,) [N·m] breaks the safety rule, or None."""
+    ctrl_requested = np.asarray(ctrl_requested, dtype=float)
+    for joint, (value, (lo, hi)) in enumerate(zip(ctrl_requested, model.actuator_ctrlrange)):
+        name = model.actuator(joint).name
+        if not np.isfinite(value):
+            return f"at t = {time:.3f} s {name} was commanded {value} N·m (NaN or inf)"
+        if model.actuator_ctrllimited[joint] and not lo - TORQUE_TOLERANCE <= value <= hi + TORQUE_TOLERANCE:
+            return f"at t = {time:.3f} s {name} was commanded {value:.4g} N·m, outside its range [{lo:g}, {hi:g}] N·m"
+    return None
+
+
 class Recorder:
     """Appends one row of ground truth per step; :meth:`trace` makes the arrays."""
 
@@ -100,6 +124,8 @@ class Recorder:
         self.model, self.data = model, data
         self.ee = model.body(scene.EE_BODY).id
         self.rows: list[tuple] = []
+        self.requested: list[np.ndarray] = []  # every torque command, the faulting one included
+        self.fault: str | None = None
         lo, hi = model.actuator_ctrlrange.T
         self._limited = model.actuator_ctrllimited.astype(bool)
         self._lo, self._hi = lo, hi
@@ -144,7 +170,9 @@ def recording(model: mujoco.MjModel, data: mujoco.MjData, recorder: Recorder, ma
     """Within the block, every ``mujoco.mj_step(model, data)`` on this ``data`` is recorded.
 
     Steps of any other MjData pass through unrecorded. After ``max_steps``
-    recorded steps a :class:`StepLimitExceeded` is raised.
+    recorded steps a :class:`StepLimitExceeded` is raised; a torque command
+    outside the actuators' range raises :class:`TorqueLimitFault` before
+    that step is taken.
     """
     original = mujoco.mj_step
 
@@ -155,6 +183,11 @@ def recording(model: mujoco.MjModel, data: mujoco.MjData, recorder: Recorder, ma
             if max_steps is not None and len(recorder.rows) >= max_steps:
                 raise StepLimitExceeded(f"more than {max_steps} simulation steps")
             requested = np.array(d.ctrl, dtype=float)
+            recorder.requested.append(requested)
+            fault = torque_fault(model, requested, d.time)
+            if fault:
+                recorder.fault = fault
+                raise TorqueLimitFault(fault)
             _MJ_STEP(model, d)
             recorder.sample(requested)
 
@@ -172,8 +205,10 @@ class StepLimitExceeded(RuntimeError):
 @dataclasses.dataclass
 class Run:
     trace: Trace
-    returned: object  # what the driving function returned
+    returned: object  # what the driving function returned (None after a fault)
     final_qpos: np.ndarray
+    fault: str | None = None  # why the run was stopped early (the safety rule), if it was
+    requested: np.ndarray | None = None  # (M, nu) every torque command, a faulting last one included
 
 
 def record_run(
@@ -182,9 +217,14 @@ def record_run(
     """Start ``episode``, call ``drive(model, data)`` and record every step it takes."""
     model, data = start(episode)
     recorder = Recorder(model, data)
-    with recording(model, data, recorder, max_steps):
-        returned = drive(model, data)
-    return Run(recorder.trace(), returned, data.qpos.copy())
+    returned = None
+    try:
+        with recording(model, data, recorder, max_steps):
+            returned = drive(model, data)
+    except TorqueLimitFault:
+        pass
+    requested = np.array(recorder.requested).reshape(-1, model.nu)
+    return Run(recorder.trace(), returned, data.qpos.copy(), recorder.fault, requested)
 
 
 def drive_torques(compute_torques: Callable[[], np.ndarray], steps: int):
@@ -198,12 +238,17 @@ def drive_torques(compute_torques: Callable[[], np.ndarray], steps: int):
     return drive
 
 
-def replay(episode: Episode | None, ctrl_requested: np.ndarray) -> tuple[Trace, np.ndarray]:
-    """Re-run ``episode`` applying the recorded torques (N, nu); returns the trace and the final qpos."""
+def replay(episode: Episode | None, ctrl_requested: np.ndarray) -> Run:
+    """Re-run ``episode`` applying the recorded torque commands (N, nu), under the same safety rule."""
     model, data = start(episode)
     recorder = Recorder(model, data)
-    for row in np.asarray(ctrl_requested, dtype=float):
+    requested = np.asarray(ctrl_requested, dtype=float).reshape(-1, model.nu)
+    for row in requested:
+        fault = torque_fault(model, row, data.time)
+        if fault:
+            recorder.fault = fault
+            break
         data.ctrl[:] = row
         _MJ_STEP(model, data)
         recorder.sample(row)
-    return recorder.trace(), data.qpos.copy()
+    return Run(recorder.trace(), None, data.qpos.copy(), recorder.fault, requested)

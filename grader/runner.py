@@ -28,6 +28,9 @@ SECONDS_PER_STEP_ALLOWED = 0.0015  # [s] a student's controller may take this lo
 SECONDS_BASE_ALLOWED = 5.0  # [s] plus this, per request
 
 
+INTERNAL_ERROR = "internal grader error in this check"
+
+
 class StudentError(Exception):
     """The student's code raised, or returned something unusable; the message says what, for the student."""
 
@@ -66,15 +69,18 @@ class Run:
     returned: object  # what the student's function returned (sanitized data), or None
     error: str | None  # the student's exception during the run, if any
     diverged: bool  # the student's process's state did not match the replay
-    bad_ctrl: bool  # NaN/inf torques were written into ctrl
+    fault: str | None  # the safety rule stopped the run (torque outside ctrlrange, NaN)
 
     def problem(self) -> str:
         """A sentence on what went wrong in the student's process, or ''."""
         parts = []
+        if self.fault:
+            parts.append(
+                f"the run was stopped: {self.fault} (compute_torques must clip each joint to "
+                "model.actuator_ctrlrange; a real arm's torque-limit monitor stops the motion there)"
+            )
         if self.error:
             parts.append(f"your code raised during the run: {last_line(self.error)}")
-        if self.bad_ctrl:
-            parts.append("your controller wrote NaN or inf torques into data.ctrl (MuJoCo applied zero instead)")
         if self.diverged:
             parts.append(
                 "your code changed the simulation state outside mj_step; the grader measured the replay of "
@@ -167,18 +173,22 @@ class Context:
         if ctrl.ndim != 2 or ctrl.shape[1] != model.nu or len(ctrl) > experiment.max_steps:
             raise StudentError("the run's torques could not be read back")
         with _SilentMujocoWarnings():
-            trace, final_qpos = sim.replay(experiment.episode, ctrl)
+            replayed = sim.replay(experiment.episode, ctrl)
         student_qpos = np.asarray(answer.get("final_qpos", np.zeros(0)), dtype=float)
+        final_qpos = replayed.final_qpos
         diverged = student_qpos.shape != final_qpos.shape or not np.array_equal(student_qpos, final_qpos)
-        figures = experiment.measure(trace, model, data)
+        if len(replayed.trace) < 2:
+            why = replayed.fault or last_line(answer.get("error") or "") or "no mujoco.mj_step(model, data) was called"
+            raise StudentError(f"your code did not run the simulation ({why})")
+        figures = experiment.measure(replayed.trace, model, data)
         return Run(
             experiment,
             figures,
-            trace,
+            replayed.trace,
             answer.get("returned"),
             answer.get("error"),
-            bool(diverged),
-            bool(len(ctrl) and not np.all(np.isfinite(ctrl))),
+            bool(diverged and not replayed.fault),
+            replayed.fault,
         )
 
 
@@ -202,6 +212,9 @@ def run_criterion(
             message = f"timed out: your code did not finish in time ({error}); an infinite loop, or very slow code?"
         except WorkerCrashed as error:
             fraction, message = 0.0, f"your code crashed the Python process that ran it ({error})"
+        except Exception as error:  # noqa: BLE001 - a grader bug costs this check only, and says so loudly
+            fraction = 0.0
+            message = f"{INTERNAL_ERROR}: {type(error).__name__}: {error} (tell your instructor)"
         score = round(spec.points * fraction, 3)
         if score < spec.points - 1e-9:
             failed.add(spec.name)

@@ -38,11 +38,18 @@ def load(path: str | Path) -> Submission:
         return _from_notebooks(path, [path])
     if path.is_dir():
         notebooks = [path / name for name in export.NOTEBOOKS if (path / name).exists()]
-        if notebooks:
-            return _from_notebooks(path, notebooks)
         artifacts = {name: path / f"{name}.py" for name in MODULES if (path / f"{name}.py").exists()}
+        code_notebooks = [p for p in notebooks if p.name != export.NOTEBOOKS[-1]]
+        if code_notebooks or (notebooks and not artifacts):
+            # the notebooks are the submission; .py files beside them were built from them (maybe stale)
+            return _from_notebooks(path, notebooks)
         if artifacts:
-            return _from_code(path, artifacts)
+            submission = _from_code(path, artifacts)
+            if notebooks:  # code from an editor, analysis in its notebook
+                answers = _from_notebooks(path, notebooks)
+                submission.answers, submission.answers_problem = answers.answers, answers.answers_problem
+                submission.problems.extend(answers.problems)
+            return submission
         others = sorted(p.name for p in path.glob("*.ipynb"))
         if others:
             return _from_notebooks(path, [path / name for name in others])

@@ -53,9 +53,9 @@ def test_replaying_the_recorded_torques_of_surface_following_is_bit_identical(re
     assert first is not None, "the run never touched the table"
     x_home, _ = tasks.home_pose(*sim.start(episode))
     assert metrics.angle_swept(run.trace, x_home[:2], rows=slice(first, None)) > np.pi, "the tip did not slide"
-    trace, final_qpos = sim.replay(episode, run.trace.ctrl_requested)
-    assert_traces_identical(run.trace, trace)
-    assert np.array_equal(run.final_qpos, final_qpos)
+    replayed = sim.replay(episode, run.trace.ctrl_requested)
+    assert_traces_identical(run.trace, replayed.trace)
+    assert np.array_equal(run.final_qpos, replayed.final_qpos)
 
 
 def test_replay_is_bit_identical_when_the_controller_calls_mj_forward_between_steps(reference_lab):
@@ -75,22 +75,54 @@ def test_replay_is_bit_identical_when_the_controller_calls_mj_forward_between_st
     run = sim.record_run(episode, drive)
     assert len(run.trace) == 600
     assert run.trace.n_contacts.any()
-    trace, final_qpos = sim.replay(episode, run.trace.ctrl_requested)
-    assert_traces_identical(run.trace, trace)
-    assert np.array_equal(run.final_qpos, final_qpos)
+    replayed = sim.replay(episode, run.trace.ctrl_requested)
+    assert_traces_identical(run.trace, replayed.trace)
+    assert np.array_equal(run.final_qpos, replayed.final_qpos)
 
 
 def test_a_trace_row_is_what_the_controller_sees_after_each_step():
+    model = scene.load_model()
+    top = model.actuator_ctrlrange[:, 1]
+
     def drive(model, data):
         for _ in range(5):
-            data.ctrl[:] = 200.0  # [N·m] more than any actuator can give
+            data.ctrl[:] = top  # every actuator at its upper limit: allowed
             mujoco.mj_step(model, data)
 
     run = sim.record_run(None, drive)
     np.testing.assert_allclose(run.trace.time, DT * np.arange(1, 6))
-    np.testing.assert_array_equal(run.trace.ctrl_requested, 200.0)
+    np.testing.assert_array_equal(run.trace.ctrl_requested, np.broadcast_to(top, (5, model.nu)))
+    assert run.fault is None
+
+
+def test_a_torque_beyond_the_actuator_range_stops_the_run_like_a_real_arms_limit_monitor():
     model = scene.load_model()
-    np.testing.assert_array_equal(run.trace.ctrl, np.broadcast_to(model.actuator_ctrlrange[:, 1], (5, model.nu)))
+    command = model.actuator_ctrlrange[:, 1].copy()
+
+    def drive(model, data):
+        for step in range(10):
+            data.ctrl[:] = command
+            if step == 3:
+                data.ctrl[4] = 12.5  # [N·m] joint5's limit is 12 N·m
+            mujoco.mj_step(model, data)
+
+    run = sim.record_run(None, drive)
+    assert len(run.trace) == 3, "the three steps before the bad command were taken, not the bad one"
+    assert "joint5" in run.fault and "12.5" in run.fault
+    assert len(run.requested) == 4, "the faulting command is kept, so a replay finds the same fault"
+    replayed = sim.replay(None, run.requested)
+    assert replayed.fault == run.fault
+    assert len(replayed.trace) == 3
+
+
+def test_a_nan_torque_stops_the_run():
+    def drive(model, data):
+        data.ctrl[:] = np.nan
+        mujoco.mj_step(model, data)
+
+    run = sim.record_run(None, drive)
+    assert len(run.trace) == 0
+    assert "NaN" in run.fault
 
 
 def test_steps_of_another_mjdata_inside_the_recording_are_not_recorded():

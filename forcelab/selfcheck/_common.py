@@ -12,6 +12,28 @@ class SelfCheckFailed(AssertionError):
     """At least one public self-check failed (the message lists which and why)."""
 
 
+class NotImplementedYet(SelfCheckFailed, NotImplementedError):
+    """The checks failed only because the code they call is still the stub."""
+
+
+NOT_IMPLEMENTED = "not implemented yet"
+
+
+def stop_if_not_implemented(call, what: str) -> None:
+    """Raise NotImplementedError at once if ``call()`` does (a stub): no list of failed checks for empty code.
+
+    Any other outcome, error or not, is left to the checks to report.
+    """
+    try:
+        call()
+    except NotImplementedError as error:
+        raise NotImplementedError(
+            f"{what} is {NOT_IMPLEMENTED}: write it in its cell above, run that cell, then run this one again"
+        ) from error
+    except Exception:  # noqa: BLE001 - the checks themselves report it
+        pass
+
+
 class Report:
     """Collects check results; :meth:`finish` prints them and raises if any failed."""
 
@@ -28,7 +50,7 @@ class Report:
         try:
             ok, message = function()
         except NotImplementedError:
-            ok, message = False, "not implemented yet (the stub still raises NotImplementedError)"
+            ok, message = False, f"{NOT_IMPLEMENTED} (the stub still raises NotImplementedError)"
         except Exception as error:  # noqa: BLE001 - a student's bug must become a readable line
             last = traceback.format_exception_only(type(error), error)[-1].strip()
             ok, message = False, f"raised {last}"
@@ -39,9 +61,15 @@ class Report:
         for ok, name, message in self.lines:
             mark = "PASS" if ok else "FAIL"
             print(f"  [{mark}] {name}" + (f": {message}" if message else ""))
-        failed = [name for ok, name, _ in self.lines if not ok]
+        failed = [(name, message) for ok, name, message in self.lines if not ok]
+        if failed and all(message.startswith(NOT_IMPLEMENTED) for _, message in failed):
+            raise NotImplementedYet(
+                "the code these checks call is still a stub (it raises NotImplementedError): write it, then run "
+                "this cell again. Waiting: " + "; ".join(name for name, _ in failed)
+            )
         if failed:
-            raise SelfCheckFailed(f"{len(failed)} of {len(self.lines)} self-checks failed: " + ", ".join(failed))
+            names = ", ".join(name for name, _ in failed)
+            raise SelfCheckFailed(f"{len(failed)} of {len(self.lines)} self-checks failed: {names}")
         print(f"  all {len(self.lines)} self-checks passed")
 
 

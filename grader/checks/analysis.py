@@ -8,6 +8,12 @@ read without running the notebook (``forcelab.export.read_answers``).
 Tolerances: the runs are deterministic, so a number copied from the
 notebook matches to many digits; 5 % (10 % for peak forces, which depend on
 a single impact sample) leaves room for rounding when copying.
+
+A measured figure can be "not measurable" (the force never settled, the
+student's code raised): the student then writes ``None``, and that answer is
+reproduced when the grader's re-run is not measurable either. The analysis
+grades the analysis; the controller's failure is already scored in its own
+criterion.
 """
 
 from __future__ import annotations
@@ -31,10 +37,14 @@ def _answers(ctx) -> dict:
     return submission.answers
 
 
-def _number(answers, key, low=-math.inf, high=math.inf) -> float:
-    value = answers.get(key)
+def _number(answers, key, low=-math.inf, high=math.inf, allow_none=False) -> float | None:
+    if key not in answers:
+        raise StudentError(f"{key} is missing from ANSWERS")
+    value = answers[key]
+    if value is None and allow_none:
+        return None
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise StudentError(f"{key} must be a number, got {value!r}")
+        raise StudentError(f"{key} must be a number" + (" (or None)" if allow_none else "") + f", got {value!r}")
     if not low <= value <= high:
         raise StudentError(f"{key} = {value:g} is outside the allowed range [{low:g}, {high:g}]")
     return float(value)
@@ -50,33 +60,49 @@ def _gains(answers, key) -> tuple:
     return gains
 
 
-def _reproduced(reported: float, measured: float, relative: float, absolute: float) -> bool:
-    return math.isfinite(measured) and abs(reported - measured) <= max(relative * abs(measured), absolute)
+def _reproduced(reported: float | None, measured: float | None, relative: float, absolute: float) -> bool:
+    if reported is None or measured is None:
+        return reported is None and measured is None
+    return abs(reported - measured) <= max(relative * abs(measured), absolute)
 
 
-def _run(ctx, experiment, needs):
+def _measure(ctx, experiment, needs, figure: str) -> float | None:
+    """The figure of the student's own run, or None when it is not measurable (raised, stopped, infinite)."""
     ctx.require(*needs)
-    run = ctx.run(experiment)
-    if run.error:
-        raise StudentError(f"re-running your code failed: {run.problem()}")
-    return run.figures
+    try:
+        run = ctx.run(experiment)
+    except StudentError:
+        return None  # the student's code could not run it: not measurable
+    value = run.figures.get(figure)
+    if run.error or run.fault or value is None or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _show(value, unit) -> str:
+    return "None (not measurable)" if value is None else fmt(value, unit)
 
 
 def _compare(label, reported, measured, unit, ok) -> str:
-    return f"{label}: you reported {fmt(reported, unit)}, re-running gives {fmt(measured, unit)}" + (
-        "" if ok else " (not reproduced)"
-    )
+    text = f"{label}: you reported {_show(reported, unit)}, re-running gives {_show(measured, unit)}"
+    return text + ("" if ok else " (not reproduced)")
+
+
+def _scaled(value, factor):
+    return None if value is None else value * factor
 
 
 @check("Q1 static stiffness experiment", 3.0, CHECKS)
 def q1(ctx) -> Outcome:
     answers = _answers(ctx)
     gains = _gains(answers, "q1_gains")
-    reported = _number(answers, "q1_deflection")
-    figures = _run(ctx, experiments.StaticPush(axis=0, load=5.0, gains=gains), ("ImpedanceController",))
-    ok = _reproduced(reported, figures["deflection"], 0.05, 1e-4)
+    reported = _number(answers, "q1_deflection", allow_none=True)
+    measured = _measure(
+        ctx, experiments.StaticPush(axis=0, load=5.0, gains=gains), ("ImpedanceController",), "deflection"
+    )
+    ok = _reproduced(reported, measured, 0.05, 1e-4)
     return Outcome(
-        float(ok), _compare("deflection under 5 N along x", reported * 1e3, figures["deflection"] * 1e3, "mm", ok)
+        float(ok), _compare("deflection under 5 N along x", _scaled(reported, 1e3), _scaled(measured, 1e3), "mm", ok)
     )
 
 
@@ -89,13 +115,13 @@ def q2(ctx) -> Outcome:
     needs = ("ImpedanceController", "run_impedance_control")
     score, lines = 0.0, []
     for label, gains in (("soft", soft), ("stiff", stiff)):
-        figures = _run(ctx, experiments.Step4Contact(gains=gains), needs)
         for figure, relative, absolute in (("steady_force", 0.05, 0.2), ("peak_force", 0.10, 1.0)):
             key = f"q2_{figure}_{label}"
-            reported = _number(answers, key)
-            ok = _reproduced(reported, figures[figure], relative, absolute)
+            reported = _number(answers, key, allow_none=True)
+            measured = _measure(ctx, experiments.Step4Contact(gains=gains), needs, figure)
+            ok = _reproduced(reported, measured, relative, absolute)
             score += 0.25 * ok
-            lines.append(_compare(key, reported, figures[figure], "N", ok))
+            lines.append(_compare(key, reported, measured, "N", ok))
     return Outcome(score, "; ".join(lines))
 
 
@@ -103,18 +129,16 @@ def q2(ctx) -> Outcome:
 def q3(ctx) -> Outcome:
     answers = _answers(ctx)
     force = _number(answers, "q3_force", 5.0, 20.0)
-    figures = _run(ctx, experiments.ForceRegulation(force=force), ("ForceController",))
-    if not figures.get("contact"):
-        raise StudentError("re-running your ForceController, the tip never touched the table")
     score, lines = 0.0, []
     for key, figure, unit, relative, absolute in (
         ("q3_steady_state_error", "steady_state_error", "N", 0.2, 0.02),
         ("q3_settling_time", "settling_time", "s", 0.1, 0.02),
     ):
-        reported = _number(answers, key)
-        ok = _reproduced(reported, figures[figure], relative, absolute)
+        reported = _number(answers, key, allow_none=True)
+        measured = _measure(ctx, experiments.ForceRegulation(force=force), ("ForceController",), figure)
+        ok = _reproduced(reported, measured, relative, absolute)
         score += 0.5 * ok
-        lines.append(_compare(key, reported, figures[figure], unit, ok))
+        lines.append(_compare(key, reported, measured, unit, ok))
     return Outcome(score, "; ".join(lines))
 
 
@@ -123,9 +147,10 @@ def q4(ctx) -> Outcome:
     answers = _answers(ctx)
     score, lines = 0.0, []
     for key, overrides in (("q4_error_with_integral", None), ("q4_error_without_integral", {"K_i": 0.0})):
-        reported = _number(answers, key)
-        figures = _run(ctx, experiments.ForceRegulation(bias=3.0, overrides=overrides), ("ForceController",))
-        measured = figures.get("steady_state_error", math.inf)
+        reported = _number(answers, key, allow_none=True)
+        measured = _measure(
+            ctx, experiments.ForceRegulation(bias=3.0, overrides=overrides), ("ForceController",), "steady_state_error"
+        )
         ok = _reproduced(reported, measured, 0.1, 0.02)
         score += 0.5 * ok
         lines.append(_compare(key, reported, measured, "N", ok))

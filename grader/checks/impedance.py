@@ -34,7 +34,7 @@ from grader.runner import Outcome, StudentError, check, fmt
 
 CHECKS: list = []
 NEEDED = ()
-POSTURE_LIMIT = 0.3  # [rad] norm of (q - q_home) allowed at the end of a run
+POSTURE_LIMIT = 0.05  # [rad] nullspace component of (q - q_home) allowed at the end of a run
 STIFFNESS_TOLERANCE = 0.10  # relative
 QUERY_TOLERANCE = 1e-6
 
@@ -80,7 +80,7 @@ def _values(results, what) -> list:
     return values
 
 
-@check("pose error: position", 2.0, CHECKS)
+@check("pose error: position", 1.0, CHECKS)
 def pose_error_position(ctx) -> Outcome:
     offsets = np.array([[0.01, 0.0, 0.0], [0.0, -0.02, 0.03], [-0.015, 0.01, -0.005]])  # [m]
     items, truths = [], []
@@ -140,7 +140,7 @@ def pose_error_orientation(ctx) -> Outcome:
     return Outcome(passed / len(cases), f"orientation part: {passed} of {len(cases)} rotations right" + first_failure)
 
 
-@check("velocity error", 2.0, CHECKS)
+@check("velocity error", 1.0, CHECKS)
 def velocity_error(ctx) -> Outcome:
     rng = np.random.default_rng(11)
     items, truths = [], []
@@ -161,16 +161,27 @@ def velocity_error(ctx) -> Outcome:
     )
 
 
+DISTURBED_START = (0.15,) * 7  # [rad] every closed-loop run starts this far from home, on every joint
+
+
 def _closed_loop(ctx, experiment, keep=None):
+    """Run ``experiment``; a run the safety rule stopped (torque beyond the actuator range, NaN) fails the check."""
     ctx.require("ImpedanceController")
     run = ctx.run(experiment, keep)
+    if run.fault:
+        raise StudentError(run.problem())
     return run, (f" ({run.problem()})" if run.problem() else "")
 
 
 def _posture_ok(figures) -> tuple[bool, str]:
-    error = figures.get("posture_error", 0.0)
+    """The elbow's self-motion must end at home: the posture term pulls towards q_null = the home posture."""
+    error = figures.get("nullspace_posture_error", 0.0)
     ok = math.isfinite(error) and error < POSTURE_LIMIT
-    return ok, "" if ok else f"; the posture drifted {fmt(error, 'rad')} from home (< {POSTURE_LIMIT} allowed)"
+    why = (
+        f"; the elbow's self-motion ended {fmt(error, 'rad')} from the home posture (< {POSTURE_LIMIT} rad "
+        "allowed: is q_null the home keyframe?)"
+    )
+    return ok, "" if ok else why
 
 
 @check("hold at home", 1.0, CHECKS)
@@ -188,13 +199,13 @@ def hold_home(ctx) -> Outcome:
 
 @check("hold from a perturbed start", 2.0, CHECKS)
 def hold_perturbed(ctx) -> Outcome:
-    run, problem = _closed_loop(ctx, experiments.Hold(start_offset=(0.05,) * 7), keep="hold_perturbed")
+    run, problem = _closed_loop(ctx, experiments.Hold(start_offset=DISTURBED_START), keep="hold_perturbed")
     f = run.figures
     ok = f["position_drift"] < 2e-3 and f["orientation_drift"] < 10e-3
     posture, why = _posture_ok(f)
     return Outcome(
         float(ok and posture),
-        f"2 s after a 0.05 rad perturbation of every joint: tip "
+        f"2 s after a {DISTURBED_START[0]} rad perturbation of every joint: tip "
         f"{fmt(f['position_drift'] * 1e3, 'mm')} (< 2 mm) and {fmt(f['orientation_drift'] * 1e3, 'mrad')} "
         f"(< 10 mrad) from home{why}{problem}",
     )
@@ -231,7 +242,7 @@ def _stiffness_outcome(runs_and_cases, unit, load_unit) -> Outcome:
             f"±{STIFFNESS_TOLERANCE:.0%} allowed{why}{problem}"
         )
         if not ok and f["final_speed"] >= 2e-3:
-            line += " (the tip was still moving after 2 s)"
+            line += " (the tip was still moving at the end)"
         lines.append(line)
     return Outcome(passed / len(lines), f"static stiffness under a {load_unit} load: " + "; ".join(lines))
 
@@ -242,7 +253,9 @@ def stiffness_translation(ctx) -> Outcome:
     for K, axis, variant, label in STIFFNESS_CASES:
         run, problem = _closed_loop(
             ctx,
-            experiments.StaticPush(axis=axis, load=5.0, gains=_gains(K), variant=variant),
+            experiments.StaticPush(
+                axis=axis, load=5.0, gains=_gains(K), variant=variant, duration=3.0, start_offset=DISTURBED_START
+            ),
             keep=f"stiffness_{label}",
         )
         results.append((run, (K, label), problem))
@@ -254,47 +267,61 @@ def stiffness_rotation(ctx) -> Outcome:
     results = []
     for K_ori, axis, label in ((30.0, 3, "x"), (80.0, 5, "z")):
         gains = (1000.0, K_ori, 2.0 * math.sqrt(1000.0 * 6.0), 10.0)
-        run, problem = _closed_loop(ctx, experiments.StaticPush(axis=axis, load=0.5, gains=gains))
+        run, problem = _closed_loop(
+            ctx, experiments.StaticPush(axis=axis, load=0.5, gains=gains, duration=3.0, start_offset=DISTURBED_START)
+        )
         results.append((run, (K_ori, label), problem))
     return _stiffness_outcome(results, "N·m/rad", "0.5 N·m")
 
 
 @check("damping", 2.0, CHECKS)
 def damping(ctx) -> Outcome:
-    high, problem_high = _closed_loop(ctx, experiments.StepResponse(gains=(500.0, 50.0, 150.0, 10.0)))
-    low, problem_low = _closed_loop(ctx, experiments.StepResponse(gains=(500.0, 50.0, 30.0, 10.0)))
+    def step(gains):
+        return experiments.StepResponse(gains=gains, step_time=1.5, start_offset=DISTURBED_START)
+
+    high, problem_high = _closed_loop(ctx, step((500.0, 50.0, 150.0, 10.0)))
+    low, problem_low = _closed_loop(ctx, step((500.0, 50.0, 30.0, 10.0)))
     h, l = high.figures, low.figures
-    ok_high = h["overshoot"] < 0.15 and h["final_error"] < 1e-3
-    ok_low = l["overshoot"] > h["overshoot"] + 0.15 and l["final_error"] < 2e-3
+    posture_high, why = _posture_ok(h)
+    posture_low, why_low = _posture_ok(l)
+    ok_high = h["overshoot"] < 0.15 and h["final_error"] < 1e-3 and posture_high
+    ok_low = l["overshoot"] > h["overshoot"] + 0.15 and l["final_error"] < 2e-3 and posture_low
+    why = why or why_low
     return Outcome(
         0.5 * ok_high + 0.5 * ok_low,
         f"1 cm step: overshoot {fmt(h['overshoot'] * 100, '%')} with D = 150 N·s/m (< 15 % expected) and "
         f"{fmt(l['overshoot'] * 100, '%')} with D = 30 N·s/m (at least 15 points more expected: less "
-        f"damping must ring more){problem_high or problem_low}",
+        f"damping must ring more){why}{problem_high or problem_low}",
     )
 
 
 @check("gravity compensation", 2.0, CHECKS)
 def gravity(ctx) -> Outcome:
-    run, problem = _closed_loop(ctx, experiments.Hold(gains=(60.0, 6.0, 40.0, 2.0), variant={"probe_mass": 1.0}))
+    run, problem = _closed_loop(
+        ctx,
+        experiments.Hold(
+            gains=(200.0, 100.0, 70.0, 10.0), variant={"probe_mass": 1.0}, start_offset=DISTURBED_START, duration=3.0
+        ),
+    )
     f = run.figures
-    ok = f["position_drift"] < 3e-3
+    posture, why = _posture_ok(f)
+    ok = f["position_drift"] < 3e-3 and posture
     return Outcome(
         float(ok),
-        f"holding home with soft gains (K = 60 N/m) and a 1.0 kg probe: the tip sagged "
+        f"holding home with soft gains (K = 200 N/m) and a 1.0 kg probe: the tip sagged "
         f"{fmt(f['position_drift'] * 1e3, 'mm')} (< 3 mm: the arm's weight must be compensated, not "
-        f"resisted by the spring){problem}",
+        f"resisted by the spring){why}{problem}",
     )
 
 
-@check("nullspace posture", 2.0, CHECKS)
+@check("nullspace posture", 3.0, CHECKS)
 def nullspace(ctx) -> Outcome:
     run, problem = _closed_loop(ctx, experiments.NullspacePosture(offset=0.2))
     f = run.figures
-    restored = f["posture_error_end"] < 0.5 * f["posture_error_start"]
+    restored = f["posture_error_end"] < 0.5 * f["posture_error_start"] and f["nullspace_posture_error"] < POSTURE_LIMIT
     still = f["tip_excursion"] < 3e-3 and f["tip_error_end"] < 2e-3
     return Outcome(
-        0.5 * restored + 0.5 * still,
+        restored * (0.5 + 0.5 * still),  # moving the tip still earns half; leaving the posture earns nothing
         f"elbow moved {fmt(f['posture_error_start'], 'rad')} in the nullspace: after 3 s the posture is "
         f"{fmt(f['posture_error_end'], 'rad')} from home (less than half the start expected) and the tip "
         f"moved at most {fmt(f['tip_excursion'] * 1e3, 'mm')} (< 3 mm){problem}",
@@ -342,7 +369,7 @@ def _history_ok(run, keys) -> tuple[bool, str]:
     return True, ""
 
 
-@check("torques within actuator limits", 1.0, CHECKS)
+@check("torques within actuator limits", 2.0, CHECKS)
 def torque_limits(ctx) -> Outcome:
     ctx.require("ImpedanceController", "run_impedance_control")
     stiff, _ = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF))

@@ -1,0 +1,220 @@
+"""``forcelab``: the instructor's command.
+
+forcelab grade PATH [--json]        grade one submission (notebook, folder of notebooks, or code files)
+forcelab autograde [-j N]           grade a whole class in an nbgrader course directory
+forcelab release                    generate the student version (and solutions/) from the instructor notebooks
+forcelab check-release              fail if the committed release or solutions/ differ from a fresh generation
+forcelab validate                   the instructor notebooks must score 100, the blank release 0
+forcelab example-class [DEST]       the main job: a bundled example class, released, submitted, collected,
+                                    autograded through nbgrader, with feedback, exports and the class table
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from grader.rubric import CRITERIA
+
+
+def _err(*parts) -> None:
+    print(*parts, file=sys.stderr, flush=True)
+
+
+def cmd_grade(args) -> int:
+    from grader import grade, report, submission
+
+    try:
+        loaded = submission.load(args.path)
+    except submission.SubmissionError as error:
+        _err(f"forcelab grade: {error}")
+        return 2
+    progress = (
+        None if args.json else (lambda event, value: _err(f"  grading {value} ...") if event == "start" else None)
+    )
+    result = grade.grade(loaded, isolated=not args.no_isolation, progress=progress)
+    if args.json:
+        sys.stdout.write(json.dumps(result.as_dict()) + "\n")
+    else:
+        print(report.rubric_table(result))
+    return 0
+
+
+def cmd_autograde(args) -> int:
+    from grader import course
+
+    try:
+        result = course.autograde(
+            Path(args.course),
+            args.assignment,
+            args.jobs,
+            args.student or None,
+            feedback=not args.no_feedback,
+            export_grades=not args.no_export,
+            wait=not args.no_wait,
+            log=_err,
+        )
+    except course.CourseError as error:
+        _err(f"forcelab autograde: {error}")
+        return 2
+    print_class_table(Path(args.course), args.assignment)
+    for student, why in sorted(result["failed"].items()):
+        _err(f"  {student}: {why}")
+    return 0
+
+
+def print_class_table(course_root: Path, assignment: str) -> None:
+    from grader import course
+
+    short = {
+        "jacobian": "Jacobian",
+        "impedance": "Impedance",
+        "force_control": "Force",
+        "surface_following": "Surface",
+        "analysis": "Analysis",
+    }
+    header = f"{'student':<22}" + "".join(f"{short[n]:>10}" for n in CRITERIA) + f"{'total':>8}"
+    print(header)
+    print(f"{'(max)':<22}" + "".join(f"{CRITERIA[n]:>10.0f}" for n in CRITERIA) + f"{100:>8}")
+    print("-" * len(header))
+    for row in course.class_table(course_root, assignment):
+        if row["total"] is None:
+            print(f"{row['student']:<22}  (not graded)")
+            continue
+        print(f"{row['student']:<22}" + "".join(f"{row[n]:>10.2f}" for n in CRITERIA) + f"{row['total']:>8.2f}")
+
+
+def cmd_release(args) -> int:
+    from grader import course
+
+    course_root = Path(args.course)
+    solutions = course.SOLUTIONS if course_root.resolve() == course.COURSE_ROOT.resolve() else None
+    try:
+        release_dir = course.release(course_root, args.assignment, solutions)
+    except course.CourseError as error:
+        _err(f"forcelab release: {error}")
+        return 2
+    print(f"released {release_dir}" + (f"; solutions in {solutions}" if solutions else ""))
+    return cmd_check_release(args)
+
+
+def cmd_check_release(args) -> int:
+    from grader import course
+
+    course_root = Path(args.course)
+    solutions = course.SOLUTIONS if course_root.resolve() == course.COURSE_ROOT.resolve() else None
+    problems = course.drift(course_root, args.assignment, solutions)
+    for problem in problems:
+        _err(f"drift: {problem}")
+    if not problems:
+        print("the committed release and solutions match a fresh generation")
+    return 1 if problems else 0
+
+
+def cmd_validate(args) -> int:
+    from grader import grade, report, submission
+
+    course_root = Path(args.course)
+    ok = True
+    for label, folder, expected in (
+        ("instructor source", course_root / "source" / args.assignment, 100.0),
+        ("blank release", course_root / "release" / args.assignment, 0.0),
+    ):
+        result = grade.grade(submission.load(folder))
+        passed = result.total == expected
+        ok &= passed
+        print(f"{label}: {result.total:g}/100 (expected {expected:g}) {'ok' if passed else 'FAILED'}")
+        if not passed:
+            print(report.rubric_table(result))
+    return 0 if ok else 1
+
+
+def cmd_example_class(args) -> int:
+    from grader import course, example_class
+
+    destination = Path(args.dest).resolve()
+    example_class.build(destination, log=_err)
+    result = course.autograde(destination, course.ASSIGNMENT, args.jobs, log=_err)
+    print()
+    print(
+        f"Example class in {destination}: gradebook {destination / 'gradebook.db'}, grades {result['csv']}, "
+        f"feedback in {destination / 'feedback'}"
+    )
+    print_class_table(destination, course.ASSIGNMENT)
+    csv_scores = course.gradebook_scores(destination)
+    rows = {row["student"]: row["total"] for row in course.class_table(destination, course.ASSIGNMENT)}
+    mismatched = {s: (rows.get(s), v) for s, v in csv_scores.items() if rows.get(s) is None or abs(rows[s] - v) > 0.01}
+    if mismatched:
+        _err(f"gradebook and grade records disagree: {mismatched}")
+        return 1
+    print(f"nbgrader's gradebook holds the same totals for all {len(csv_scores)} students")
+    for student, why in sorted(result["failed"].items()):
+        _err(f"  {student}: {why}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    # nbgrader calls `alembic`: make this Python's bin directory visible to it
+    os.environ["PATH"] = str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
+    from grader import course
+
+    parser = argparse.ArgumentParser(
+        prog="forcelab",
+        description=__doc__.split("\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__,
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    grade_parser = commands.add_parser("grade", help="grade one submission")
+    grade_parser.add_argument("path", help="a notebook, a folder of the lab's notebooks, or a folder of code files")
+    grade_parser.add_argument("--json", action="store_true", help="print one JSON object and nothing else on stdout")
+    grade_parser.add_argument(
+        "--no-isolation",
+        action="store_true",
+        help="run the student's code in this process (benchmarks only: never for real grading)",
+    )
+    grade_parser.set_defaults(run=cmd_grade)
+
+    def course_args(sub):
+        sub.add_argument("--course", default=str(course.COURSE_ROOT), help="the nbgrader course directory")
+        sub.add_argument("--assignment", default=course.ASSIGNMENT)
+
+    auto = commands.add_parser("autograde", help="grade a whole class (parallel, resumable)")
+    course_args(auto)
+    auto.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1, help="parallel grading workers")
+    auto.add_argument("--student", action="append", help="only this student (repeatable)")
+    auto.add_argument("--no-feedback", action="store_true")
+    auto.add_argument("--no-export", action="store_true")
+    auto.add_argument(
+        "--no-wait", action="store_true", help="refuse instead of waiting if another run holds the course"
+    )
+    auto.set_defaults(run=cmd_autograde)
+
+    for name, function, text in (
+        ("release", cmd_release, "generate the student version"),
+        ("check-release", cmd_check_release, "check the release and solutions for drift"),
+        ("validate", cmd_validate, "instructor notebooks 100, blank release 0"),
+    ):
+        sub = commands.add_parser(name, help=text)
+        course_args(sub)
+        sub.set_defaults(run=function)
+
+    example = commands.add_parser("example-class", help="run the whole instructor workflow on a bundled class")
+    example.add_argument("dest", nargs="?", default=str(Path(tempfile.gettempdir()) / "forcelab-example-class"))
+    example.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
+    example.set_defaults(run=cmd_example_class)
+
+    args = parser.parse_args(argv)
+    with contextlib.suppress(BrokenPipeError):
+        return args.run(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
