@@ -9,6 +9,7 @@ solutions by accident.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -44,3 +45,7 @@ def reference_lab(solutions_on_path) -> Lab:
     missing = [name for name, value in vars(lab).items() if value is None]
     assert not missing, f"solutions/ does not define {missing}"
     return lab
+
+
+# nbgrader runs the `alembic` program of its environment: make this Python's bin directory visible.
+os.environ["PATH"] = str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
