@@ -28,7 +28,7 @@ import types
 import mujoco
 import numpy as np
 
-from forcelab import experiments, scene, sim, wire
+from forcelab import confine, experiments, scene, sim, wire
 
 MODULE_ORDER = ("impedance_controller", "force_controller", "surface_following")
 MAX_RETURNED_VALUES = 2_000_000  # floats a returned history may hold before it is dropped
@@ -99,6 +99,7 @@ class Harness:
         self._models: dict[str, mujoco.MjModel] = {}
         self.variant: dict | None = None
         self.recorder: sim.Recorder | None = None
+        self.confinement: dict | None = None  # what forcelab.confine applied (None: not confined, in-process)
 
     # -- loading -----------------------------------------------------------------
     def op_load(self, message):
@@ -137,7 +138,7 @@ class Harness:
             self.namespace.update({k: v for k, v in vars(module).items() if not k.startswith("__")})
         self._install_substitutes_in_namespace()
         self.load_report = report
-        return {"modules": report}
+        return {"modules": report, "confinement": self.confinement}
 
     def _substitute_code(self, name: str):
         """A substitute the grader sent as code (public material such as the lab text's Jacobian)."""
@@ -385,11 +386,16 @@ def main(argv: list[str]) -> None:
     request_fd, response_fd, workdir = int(argv[1]), int(argv[2]), argv[3]
     sys.meta_path.insert(0, _NoSelfChecks())
     os.chdir(workdir)
-    # The student's prints go to a file in the scratch folder, never into the protocol.
-    log = os.open(os.path.join(workdir, "output.log"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    os.dup2(log, 1)
-    os.dup2(log, 2)
-    serve(Harness(workdir, Channel(request_fd, response_fd)))
+    # The student's prints go nowhere: never into the protocol, never into anyone's feedback.
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.dup2(devnull, 2)
+    harness = Harness(workdir, Channel(request_fd, response_fd))
+    try:
+        harness.confinement = confine.confine(workdir)
+    except OSError as error:
+        harness.confinement = {"landlock": 0, "seccomp": False, "error": str(error)}
+    serve(harness)
     os._exit(0)
 
 

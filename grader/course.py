@@ -23,11 +23,13 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import nbformat
+import sqlalchemy.exc
 
 from forcelab import export
 from grader import records
@@ -357,9 +359,18 @@ def _autograde(course_root, assignment, jobs, students, feedback, export_grades,
         for student in pending:
             completed = nbgrader(course_root, "autograde", assignment, f"--student={student}", "--force", check=False)
             if completed.returncode != 0:
-                failed[student] = f"nbgrader autograde failed: {completed.stderr.strip().splitlines()[-1:]}"
-                progress.step(f"{student}: FAILED")
-                continue
+                # nbgrader stops at the student's first unreadable notebook (and drops the rest): one at a time
+                problem = _autograde_by_notebook(course_root, assignment, student)
+                if problem is not None:
+                    failed[student] = problem
+                    progress.step(f"{student}: FAILED")
+                    continue
+                unreadable = _zero_missing_notebooks(course_root, assignment, student)
+                if unreadable:
+                    failed.setdefault(
+                        student,
+                        f"nbgrader could not read {', '.join(unreadable)} (scored 0); the other notebooks were graded",
+                    )
             state[student] = records.submission_hash(paths[student])
             _save_state(course_root, assignment, state)
             progress.step(student)
@@ -376,6 +387,70 @@ def _autograde(course_root, assignment, jobs, students, feedback, export_grades,
         nbgrader(course_root, "export", check=True)
         result["csv"] = course_root / "grades.csv"
     return result
+
+
+def open_gradebook(course_root: Path):
+    """nbgrader's ``Gradebook`` of the course, where its ``nbgrader_config.py`` puts it (read here explicitly)."""
+    from nbgrader.api import Gradebook
+    from nbgrader.coursedir import CourseDirectory
+    from traitlets.config.loader import PyFileConfigLoader
+
+    course_root = check_course(course_root)
+    config = PyFileConfigLoader(CONFIG_FILE, path=str(course_root)).load_config()
+    coursedir = CourseDirectory(config=config, root=str(course_root))
+    return Gradebook(coursedir.db_url, coursedir.course_id)
+
+
+def _autograde_by_notebook(course_root: Path, assignment: str, student: str) -> str | None:
+    """``nbgrader autograde`` of each of the student's notebooks on its own; why it failed, or None.
+
+    A notebook nbgrader fails on is acceptable only when it is not a readable
+    notebook at all (a corrupt save): its cells are then scored 0 by
+    :func:`_zero_missing_notebooks`. Any other failure is reported.
+    """
+    folder = Path(course_root) / "submitted" / student / assignment
+    for path in sorted(folder.glob("*.ipynb")):
+        notebook = f"--notebook={path.stem}"
+        completed = nbgrader(
+            course_root, "autograde", assignment, f"--student={student}", notebook, "--force", check=False
+        )
+        if completed.returncode == 0:
+            continue
+        try:
+            export.read_notebook(path)
+        except export.NotebookError:
+            continue  # unreadable: nbgrader has removed its autograded copy
+        last = completed.stderr.strip().splitlines()[-1:]
+        return f"nbgrader autograde failed on {path.name}: {last}"
+    return None
+
+
+def _zero_missing_notebooks(course_root: Path, assignment: str, student: str) -> list[str]:
+    """Score 0 (as nbgrader does for a notebook never submitted) every notebook nbgrader could not autograde.
+
+    Also puts the student's submission into the gradebook when none of their
+    notebooks could be read, so that the export still has their row.
+    Returns the names of the submitted notebooks that were unreadable.
+    """
+    course_root = Path(course_root)
+    autograded = course_root / "autograded" / student / assignment
+    submitted = course_root / "submitted" / student / assignment
+    unreadable = []
+    with open_gradebook(course_root) as gradebook, warnings.catch_warnings():
+        # nbgrader's add_submission trips SQLAlchemy's "not in session" warnings; the rows are made all the same
+        warnings.simplefilter("ignore", sqlalchemy.exc.SAWarning)
+        gradebook.update_or_create_student(student)
+        submission = gradebook.update_or_create_submission(assignment, student)
+        for notebook in submission.notebooks:
+            if (autograded / f"{notebook.name}.ipynb").exists():
+                continue
+            if (submitted / f"{notebook.name}.ipynb").exists():
+                unreadable.append(f"{notebook.name}.ipynb")
+            for grade in notebook.grades:
+                grade.auto_score = 0.0
+                grade.needs_manual_grade = False
+        gradebook.db.commit()
+    return unreadable
 
 
 def write_gradescope_results(course_root: Path, assignment: str, students: Iterable[str]) -> list[Path]:

@@ -50,6 +50,7 @@ def grade(
 ) -> Grade:
     """Grade ``submission`` against the whole rubric (or the named ``criteria``)."""
     results = {}
+    confinement = {}
     failed: dict[str, set[str]] = {}
     for name in criteria or CRITERIA:
         parts, notes = set(), []
@@ -67,10 +68,11 @@ def grade(
         ) as sandbox:
             sandbox.submission = submission
             result, failed[name] = run_criterion(name, CRITERIA[name], checks_of(name), sandbox, notes)
+            confinement[name] = sandbox.confinement if isolated else "none (in-process)"
         results[name] = result
         if progress:
             progress("done", result)
-    return Grade(results)
+    return Grade(results, {"process": "separate" if isolated else "in-process", "confinement": confinement})
 
 
 def _needed_failed(criterion: str, by: str, failed: dict[str, set[str]]) -> bool:

@@ -38,12 +38,12 @@ def submission_hash(path: Path) -> str:
     return digest.hexdigest()
 
 
-def grade_record(path: Path, isolated: bool = True) -> dict:
+def grade_record(path: Path, isolated: bool = True, limits=None) -> dict:
     """Grade the submission at ``path``; a record even when nothing could be graded (every point lost, with why)."""
     started = time.perf_counter()
     record = {"version": RECORD_VERSION, "hash": submission_hash(path), "path": str(path), "error": None}
     try:
-        result = grade.grade(submission.load(path), isolated=isolated)
+        result = grade.grade(submission.load(path), isolated=isolated, limits=limits)
         record["plots"] = {name: feedback.criterion_plots(value) for name, value in result.criteria.items()}
         record["seconds"] = {name: round(value.seconds, 3) for name, value in result.criteria.items()}
     except submission.SubmissionError as error:

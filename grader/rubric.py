@@ -62,6 +62,7 @@ class CriterionResult:
 @dataclasses.dataclass
 class Grade:
     criteria: dict[str, CriterionResult]
+    isolation: dict = dataclasses.field(default_factory=dict)  # how the student's code was confined (for instructors)
 
     @property
     def total(self) -> float:
@@ -72,6 +73,7 @@ class Grade:
             "total": float(self.total),
             "max_total": int(MAX_TOTAL),
             "criteria": {name: self.criteria[name].as_dict() for name in CRITERIA if name in self.criteria},
+            "isolation": self.isolation,
         }
 
 

@@ -24,10 +24,6 @@ from forcelab import experiments, sim
 from grader.rubric import CheckResult, CriterionResult
 from grader.sandbox import Sandbox, WorkerCrashed, WorkerTimeout
 
-SECONDS_PER_STEP_ALLOWED = 0.0015  # [s] a student's controller may take this long per control step (~25x the reference)
-SECONDS_BASE_ALLOWED = 5.0  # [s] plus this, per request
-
-
 INTERNAL_ERROR = "internal grader error in this check"
 
 
@@ -144,13 +140,32 @@ class Context:
         self.sandbox.ensure_started()
 
     # -- requests ---------------------------------------------------------------
-    def query(self, message: dict, timeout: float = 30.0) -> dict:
+    def query(self, message: dict, timeout: float = 30.0) -> list[dict]:
+        """The per-item results of a query: each ``{"value": float array}`` or ``{"error": text}``.
+
+        Whatever the student's process sent is checked here: anything else is
+        the student's process misbehaving, and fails the check with a message.
+        """
         answer = self.sandbox.request(message, timeout)
         if "error" in answer:
             raise StudentError(last_line(answer["error"]))
         if "missing" in answer:
             raise StudentError(f"{answer['missing']} is not defined in your code")
-        return answer
+        items = answer.get("results")
+        expected = len(message.get("items") or message.get("axes") or [])
+        if not isinstance(items, list) or len(items) != expected:
+            raise StudentError("your code's process sent back an unreadable answer")
+        results = []
+        for item in items:
+            if isinstance(item, dict) and isinstance(item.get("error"), str):
+                results.append({"error": item["error"][:2000]})
+                continue
+            try:
+                value = np.asarray(item["value"], dtype=float)
+            except (TypeError, KeyError, ValueError):
+                raise StudentError("your code's process sent back an unreadable answer") from None
+            results.append({"value": value})
+        return results
 
     def run(self, experiment: experiments.Experiment, keep: str | None = None) -> Run:
         """Run ``experiment`` with the student's code, replay it here, and measure it (cached per experiment)."""
@@ -164,7 +179,8 @@ class Context:
         return run
 
     def _run(self, experiment, spec) -> Run:
-        timeout = SECONDS_BASE_ALLOWED + SECONDS_PER_STEP_ALLOWED * experiment.max_steps
+        limits = self.sandbox.limits
+        timeout = limits.seconds_per_request + limits.seconds_per_step * experiment.max_steps
         answer = self.sandbox.request({"op": "experiment", "spec": spec}, timeout)
         if "ctrl" not in answer:
             raise StudentError(last_line(answer.get("error", "the run returned nothing")))
@@ -201,6 +217,20 @@ def run_criterion(
     started = time.perf_counter()
     context = Context(sandbox, name)
     for spec in checks:
+        budget = sandbox.limits.criterion_budget
+        if time.perf_counter() - started > budget:
+            failed.add(spec.name)
+            result.checks.append(
+                CheckResult(
+                    spec.name,
+                    0.0,
+                    spec.points,
+                    f"not run: this criterion's time budget "
+                    f"({budget:g} s) was used up by the checks before it "
+                    "(your code is very slow or hangs)",
+                )
+            )
+            continue
         try:
             outcome = spec.function(context)
             fraction = min(1.0, max(0.0, float(outcome.fraction))) if math.isfinite(outcome.fraction) else 0.0

@@ -42,6 +42,9 @@ class Limits:
     cpu_seconds: int = 600  # [s] CPU time over the process's whole life (per criterion)
     file_bytes: int = 64 * 1024**2  # [B] largest file it may write (its output log included)
     load_timeout: float = 60.0  # [s] to import the student's modules
+    seconds_per_step: float = 0.0015  # [s] wall time a closed-loop run may take per control step (~25x the reference)
+    seconds_per_request: float = 5.0  # [s] plus this, per request
+    criterion_budget: float = 180.0  # [s] a criterion's checks stop being started after this (the reference: < 10 s)
 
 
 class WorkerTimeout(RuntimeError):
@@ -174,6 +177,7 @@ class Sandbox:
         self._workdir: str | None = None
         self._harness = None
         self._load_failure: str | None = None  # a load that timed out or crashed is not retried
+        self.confinement: dict | None = None
 
     # -- life cycle ----------------------------------------------------------
     def __enter__(self) -> Sandbox:
@@ -209,6 +213,7 @@ class Sandbox:
             {"op": "load", "modules": self.modules, "substitutes": self.substitutes}, self.limits.load_timeout
         )
         self.load_report = report.get("modules", {})
+        self.confinement = report.get("confinement")
 
     def close(self) -> None:
         if self._process is not None:

@@ -10,10 +10,10 @@ from __future__ import annotations
 import concurrent.futures
 
 import pytest
+from bank import variants
 
 from grader import examples, grade, submission
 from grader.rubric import CRITERIA
-from bank import variants
 
 pytestmark = pytest.mark.slow
 

@@ -231,13 +231,16 @@ def other_axes(ctx) -> Outcome:
 def force_axis(ctx) -> Outcome:
     ctx.require("ForceController")
     axes = ("x", "y", "z")
-    answer = ctx.query({"op": "force_axis", "axes": list(axes)})
+    results = ctx.query({"op": "force_axis", "axes": list(axes)})
     passed, wrong = 0, []
-    for axis, result in zip(axes, answer["results"]):
+    for axis, result in zip(axes, results):
         if "error" in result:
             wrong.append(f"set_force_axis({axis!r}) raised {result['error'].splitlines()[-1]}")
             continue
-        values = np.asarray(result["value"], dtype=float)
+        values = result["value"]
+        if values.shape != (78,):
+            wrong.append(f"set_force_axis({axis!r}): S_f, S_p, force_integral could not be read")
+            continue
         S_f, S_p, integral = values[:36].reshape(6, 6), values[36:72].reshape(6, 6), values[72:]
         expected = np.zeros((6, 6))
         index = "xyz".index(axis)

@@ -68,15 +68,17 @@ def _tip_state(qpos):
 
 def _query(ctx, items) -> list:
     ctx.require("ImpedanceController")
-    return ctx.query({"op": "impedance_query", "items": items})["results"]
+    return ctx.query({"op": "impedance_query", "items": items})
 
 
-def _values(results, what) -> list:
+def _values(results, what, shape=(6,)) -> list:
     values = []
     for result in results:
         if "error" in result:
             raise StudentError(f"{what} raised: {result['error'].splitlines()[-1]}")
-        values.append(np.asarray(result["value"], dtype=float))
+        if result["value"].shape != shape:
+            raise StudentError(f"{what} returned shape {result['value'].shape}, expected {shape}")
+        values.append(result["value"])
     return values
 
 

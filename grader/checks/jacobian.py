@@ -58,8 +58,7 @@ def finite_difference_jacobian(model, qpos, body: str) -> np.ndarray:
 
 def _student_jacobians(ctx, items):
     ctx.require("compute_jacobian")
-    answer = ctx.query({"op": "jacobian", "items": [{"qpos": q, "body": b} for q, b in items]})
-    return answer["results"]
+    return ctx.query({"op": "jacobian", "items": [{"qpos": q, "body": b} for q, b in items]})
 
 
 def _compare(ctx, bodies: tuple[str, ...], postures: np.ndarray, rows: slice, what: str) -> Outcome:
