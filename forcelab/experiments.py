@@ -557,6 +557,61 @@ class SurfaceFollow(Experiment):
         }
 
 
+@dataclasses.dataclass
+class PressOnUnknownTable(Experiment):
+    """Push down with about ``force`` [N] on a table whose top is really at ``table_top_z`` [m].
+
+    The controller believes the top is at ``believed_top_z`` [m]. ``mode="impedance"``: your
+    ImpedanceController with ``gains``, set-point lowered over 1.5 s to force / K_pos below the
+    believed contact height. ``mode="force"``: your ForceController, x_des on the believed surface.
+    """
+
+    mode: str = "force"
+    table_top_z: float = 0.40  # [m] where the table really is
+    believed_top_z: float = 0.40  # [m] where the controller thinks it is
+    force: float = 10.0  # [N]
+    gains: tuple = (500.0, 50.0, 100.0, 10.0)  # impedance mode: (K_pos, K_ori, D_pos, D_ori)
+    duration: float = 4.0  # [s]
+    kind = "press_on_unknown_table"
+
+    @property
+    def episode(self):
+        return sim.Episode(variant=scene.SceneVariant(table_top_z=self.table_top_z))
+
+    @property
+    def max_steps(self):
+        return int(round(self.duration / DT)) + 10
+
+    def drive(self, lab, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        z_believed = self.believed_top_z + scene.tip_radius(model)  # [m] believed contact height
+        ids = scene.ids(model)
+        steps = int(round(self.duration / DT))
+        if self.mode == "impedance":
+            controller = lab.ImpedanceController(model, data, ids["ee_body"])
+            controller.set_impedance(*self.gains)
+            z_press = z_believed - self.force / self.gains[0]
+            for k in range(steps):
+                s = min(1.0, k * DT / 1.5)  # 0 -> 1 over 1.5 s
+                x_des = np.array([x_home[0], x_home[1], (1 - s) * x_home[2] + s * z_press])
+                data.ctrl[:] = controller.compute_torques(x_des, quat_home)
+                mujoco.mj_step(model, data)
+        else:
+            controller = lab.ForceController(model, data, ids["ee_body"], ids["force_sensor"])
+            controller.set_force_axis("z")
+            x_des = np.array([x_home[0], x_home[1], z_believed])
+            F_des = np.array([0.0, 0.0, -self.force, 0.0, 0.0, 0.0])
+            for _ in range(steps):
+                data.ctrl[:] = controller.compute_torques(x_des, quat_home, F_des, DT)
+                mujoco.mj_step(model, data)
+
+    def measure(self, trace, model, data):
+        if not len(trace):
+            return {"steady_force": float("nan"), "steady_std": float("nan"), "peak_force": float("nan")}
+        mean, std = metrics.steady_normal_force(trace, 0.5)
+        return {"steady_force": mean, "steady_std": std, "peak_force": metrics.peak_normal_force(trace)}
+
+
 KINDS = {
     cls.kind: cls
     for cls in (
@@ -568,6 +623,7 @@ KINDS = {
         ForceRegulation,
         SensorReading,
         SurfaceFollow,
+        PressOnUnknownTable,
     )
 }
 

@@ -6,18 +6,26 @@ xdot_des - J qdot with the grader's Jacobian). Closed-loop checks replay the
 student's torques in the grader's simulation and measure the tip there.
 
 Why the thresholds are where they are (the reference's figures from
-``benchmarks/reference.py`` in brackets):
-* stiffness within 10 % of commanded [< 0.5 %]: the tolerance admits a
-  controller that is not settled to the last micrometre after 2 s, but not a
-  wrong frame or a missing term (those are off by 100 % or unstable);
-* holds: 0.5 mm / 2 mrad from exact home [0], 2 mm / 10 mrad 2 s after a
-  0.05 rad perturbation of every joint [0.02 mm / 0.06 mrad]; a hold from
-  exact equilibrium alone would miss sign bugs;
-* posture within 0.3 rad of home in every closed-loop run [< 0.05 rad]: the
-  posture term must hold the home posture (q_null = zeros drives the arm
-  away from it);
+``benchmarks/reference.py`` and the bank in brackets):
+* every closed-loop run but the first hold starts 0.15 rad from home on every
+  joint (``DISTURBED_START``), as a controller rarely starts on its set-point:
+  large errors are where sign bugs diverge and where unclipped torques break
+  the torque-limit safety rule (a 12 N·m wrist is asked for 15 N·m or more);
+* stiffness within 10 % of commanded [< 0.5 %]: room for a controller not
+  settled to the micrometre after 3 s, not for a wrong frame or a missing term
+  (those are off by 100 % or unstable);
+* holds: 0.5 mm / 2 mrad from exact home [0], 2 mm / 10 mrad 2 s after the
+  disturbed start [0.1 mm / 0.2 mrad]; a hold from exact equilibrium alone would
+  miss sign bugs;
+* the elbow's self-motion (the nullspace component of q - q_home) within
+  0.05 rad of home at the end of every closed-loop run [< 0.001 rad]: the
+  posture term must pull towards q_null = the home posture (q_null = zeros
+  leaves it 0.16 rad away); a non-isotropic K_null is still fine, since
+  the tip is back at home;
 * damping: overshoot of a 1 cm step below 15 % with D = 150 N·s/m [~0 %],
-  and at least 15 points more with D = 30 [~50 %];
+  and at least 15 points more with D = 30 [~60 %];
+* gravity compensation: < 3 mm sag with K = 200 N/m and a 1 kg probe [0.02 mm]
+  (without it the arm's own weight pulls it down by tens of centimetres);
 * Step 4 steady force within 20 % of K x commanded penetration [2 %].
 """
 
