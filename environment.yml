@@ -25,3 +25,4 @@ dependencies:
       - pytest==9.2.0
       - pytest-timeout==2.4.0
       - ruff==0.17.7
+      - psycopg2-binary==2.9.10
