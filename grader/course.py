@@ -17,6 +17,7 @@ import contextlib
 import csv
 import fcntl
 import json
+import multiprocessing
 import os
 import shutil
 import subprocess
@@ -338,7 +339,9 @@ def _autograde(course_root, assignment, jobs, students, feedback, export_grades,
     failed = {}
     if to_grade:
         progress = Progress(len(to_grade), "grading")
-        with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        # forkserver: the workers do not inherit this process's open files (the course lock among them)
+        context = multiprocessing.get_context("forkserver")
+        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=context) as pool:
             futures = {pool.submit(_grade_one, (s, str(paths[s]), str(out_dir))): s for s in to_grade}
             for future in as_completed(futures):
                 student = futures[future]
@@ -357,20 +360,13 @@ def _autograde(course_root, assignment, jobs, students, feedback, export_grades,
     if pending:
         progress = Progress(len(pending), "gradebook")
         for student in pending:
-            completed = nbgrader(course_root, "autograde", assignment, f"--student={student}", "--force", check=False)
-            if completed.returncode != 0:
-                # nbgrader stops at the student's first unreadable notebook (and drops the rest): one at a time
-                problem = _autograde_by_notebook(course_root, assignment, student)
-                if problem is not None:
-                    failed[student] = problem
-                    progress.step(f"{student}: FAILED")
-                    continue
-                unreadable = _zero_missing_notebooks(course_root, assignment, student)
-                if unreadable:
-                    failed.setdefault(
-                        student,
-                        f"nbgrader could not read {', '.join(unreadable)} (scored 0); the other notebooks were graded",
-                    )
+            problem, note = _autograde_student(course_root, assignment, student)
+            if problem is not None:
+                failed[student] = problem
+                progress.step(f"{student}: FAILED")
+                continue
+            if note is not None:
+                failed.setdefault(student, note)
             state[student] = records.submission_hash(paths[student])
             _save_state(course_root, assignment, state)
             progress.step(student)
@@ -401,56 +397,80 @@ def open_gradebook(course_root: Path):
     return Gradebook(coursedir.db_url, coursedir.course_id)
 
 
-def _autograde_by_notebook(course_root: Path, assignment: str, student: str) -> str | None:
-    """``nbgrader autograde`` of each of the student's notebooks on its own; why it failed, or None.
+def _autograde_student(course_root: Path, assignment: str, student: str) -> tuple[str | None, str | None]:
+    """``nbgrader autograde`` of one student into the gradebook: (why it failed or None, a note or None).
 
-    A notebook nbgrader fails on is acceptable only when it is not a readable
-    notebook at all (a corrupt save): its cells are then scored 0 by
-    :func:`_zero_missing_notebooks`. Any other failure is reported.
+    nbgrader fails the whole submission at its first unreadable notebook (a
+    corrupt save), keeping the grades of the notebooks before it and dropping
+    the rest. Such a submission is autograded one readable notebook at a time
+    instead, and the unreadable notebooks score 0, as a notebook never
+    submitted does. The same one-at-a-time run names the notebook when
+    nbgrader fails for another reason.
     """
-    folder = Path(course_root) / "submitted" / student / assignment
-    for path in sorted(folder.glob("*.ipynb")):
-        notebook = f"--notebook={path.stem}"
-        completed = nbgrader(
-            course_root, "autograde", assignment, f"--student={student}", notebook, "--force", check=False
-        )
+    course_root = Path(course_root)
+    submitted = sorted((course_root / "submitted" / student / assignment).glob("*.ipynb"))
+    notebooks = [path for path in submitted if (course_root / "source" / assignment / path.name).exists()]
+    readable = [path for path in notebooks if _readable(path)]
+    if notebooks and readable == notebooks:
+        completed = nbgrader(course_root, "autograde", assignment, f"--student={student}", "--force", check=False)
         if completed.returncode == 0:
-            continue
-        try:
-            export.read_notebook(path)
-        except export.NotebookError:
-            continue  # unreadable: nbgrader has removed its autograded copy
-        last = completed.stderr.strip().splitlines()[-1:]
-        return f"nbgrader autograde failed on {path.name}: {last}"
-    return None
+            return None, None
+    shutil.rmtree(course_root / "autograded" / student / assignment, ignore_errors=True)  # no stale notebooks
+    for path in readable:
+        completed = nbgrader(
+            course_root,
+            "autograde",
+            assignment,
+            f"--student={student}",
+            f"--notebook={path.stem}",
+            "--force",
+            check=False,
+        )
+        if completed.returncode != 0:
+            return f"nbgrader autograde failed on {path.name}: {_last_error(completed.stderr)}", None
+    _zero_missing_notebooks(course_root, assignment, student)
+    unreadable = [path.name for path in notebooks if path not in readable]
+    if unreadable:
+        return None, f"{', '.join(unreadable)}: not a readable notebook (scored 0); the other notebooks were graded"
+    return None, None
 
 
-def _zero_missing_notebooks(course_root: Path, assignment: str, student: str) -> list[str]:
-    """Score 0 (as nbgrader does for a notebook never submitted) every notebook nbgrader could not autograde.
+def _readable(path: Path) -> bool:
+    try:
+        export.read_notebook(path)
+    except export.NotebookError:
+        return False
+    return True
+
+
+def _last_error(stderr: str) -> str:
+    """The exception line of nbgrader's log (its last line only says to read the traceback)."""
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+    errors = [line for line in lines if not line.startswith("[")]
+    return (errors or lines or ["(no output)"])[-1]
+
+
+def _zero_missing_notebooks(course_root: Path, assignment: str, student: str) -> None:
+    """Score 0 (as nbgrader does for a notebook never submitted) every notebook nbgrader has not autograded.
 
     Also puts the student's submission into the gradebook when none of their
     notebooks could be read, so that the export still has their row.
-    Returns the names of the submitted notebooks that were unreadable.
     """
-    course_root = Path(course_root)
-    autograded = course_root / "autograded" / student / assignment
-    submitted = course_root / "submitted" / student / assignment
-    unreadable = []
+    autograded = Path(course_root) / "autograded" / student / assignment
+    timestamp = Path(course_root) / "submitted" / student / assignment / "timestamp.txt"
+    when = {"timestamp": timestamp.read_text().strip()} if timestamp.is_file() else {}
     with open_gradebook(course_root) as gradebook, warnings.catch_warnings():
         # nbgrader's add_submission trips SQLAlchemy's "not in session" warnings; the rows are made all the same
         warnings.simplefilter("ignore", sqlalchemy.exc.SAWarning)
         gradebook.update_or_create_student(student)
-        submission = gradebook.update_or_create_submission(assignment, student)
+        submission = gradebook.update_or_create_submission(assignment, student, **when)
         for notebook in submission.notebooks:
             if (autograded / f"{notebook.name}.ipynb").exists():
                 continue
-            if (submitted / f"{notebook.name}.ipynb").exists():
-                unreadable.append(f"{notebook.name}.ipynb")
             for grade in notebook.grades:
                 grade.auto_score = 0.0
                 grade.needs_manual_grade = False
         gradebook.db.commit()
-    return unreadable
 
 
 def write_gradescope_results(course_root: Path, assignment: str, students: Iterable[str]) -> list[Path]:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from nbformat.v4 import new_output
 from nbgrader.coursedir import CourseDirectory
-from nbgrader.preprocessors import NbGraderPreprocessor
+from nbgrader.preprocessors import DeduplicateIds, NbGraderPreprocessor, OverwriteCells
 from nbgrader.utils import is_grade
 
 from grader import feedback, records
@@ -61,3 +61,54 @@ class GradeWithForceLab(NbGraderPreprocessor):
                 new_output("execute_result", data={"text/plain": repr(float(round(score, 3)))}, execution_count=None),
             ]
         return nb, resources
+
+
+class RestoreDeletedCells(OverwriteCells):
+    """nbgrader's ``OverwriteCells`` with ``add_missing_cells`` fixed for a grade cell below a read-only cell.
+
+    nbgrader 0.9.6 puts a deleted grade cell back after the source cell just
+    before it, and raises ``KeyError`` when that cell is neither a grade nor a
+    solution cell (here: the locked markdown cell above every autograder cell),
+    which fails the student's whole notebook. This puts it after the nearest
+    earlier cell of the source that the submitted notebook still has (or first).
+    """
+
+    def add_missing_grade_cells(self, nb, resources):
+        source_notebook = self.gradebook.find_notebook(self.notebook_id, self.assignment_id)
+        source_cells = list(source_notebook.source_cells)
+        grade_cells = {cell.name: cell for cell in source_notebook.grade_cells}
+        solution_ids = {cell.name for cell in source_notebook.solution_cells}
+        for index, source_cell in enumerate(source_cells):
+            if source_cell.name not in grade_cells:
+                continue
+            present = {
+                cell.metadata["nbgrader"]["grade_id"]: position
+                for position, cell in enumerate(nb.cells)
+                if "grade_id" in cell.metadata.get("nbgrader", {})
+            }
+            if source_cell.name in present:
+                continue
+            self.log.warning(f"Missing grade cell {source_cell.name} encountered, adding to notebook")
+            cell = self.missing_cell_transform(
+                source_cell, grade_cells[source_cell.name].max_score, is_solution=source_cell.name in solution_ids
+            )
+            earlier = [present[c.name] for c in source_cells[:index] if c.name in present]
+            nb.cells.insert(max(earlier) + 1 if earlier else 0, cell)
+        return nb, resources
+
+
+class DropDuplicateIds(DeduplicateIds):
+    """nbgrader's ``DeduplicateIds``, but a pasted copy of an nbgrader cell loses its ``nbgrader`` metadata entirely.
+
+    nbgrader 0.9.6 keeps the last cell of each ``grade_id`` and leaves
+    ``"nbgrader": {}`` on the earlier copies, which ``CheckCellMetadata`` then
+    rejects as an outdated schema: the whole notebook fails ("use an old version
+    of the nbgrader metadata format", jupyter/nbgrader#1083). A student who
+    copies a read-only cell in JupyterLab would lose the notebook's points.
+    """
+
+    def preprocess_cell(self, cell, resources, cell_index):
+        cell, resources = super().preprocess_cell(cell, resources, cell_index)
+        if cell.metadata.get("nbgrader", None) == {}:
+            del cell.metadata["nbgrader"]
+        return cell, resources

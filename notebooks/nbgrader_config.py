@@ -15,12 +15,14 @@ from nbconvert.preprocessors import ClearMetadataPreprocessor
 from nbgrader.preprocessors import (
     AssignLatePenalties,
     CheckCellMetadata,
+    ClearOutput,
     IgnorePattern,
     LimitOutput,
+    OverwriteKernelspec,
     SaveAutoGrades,
 )
 
-from grader.nbgrader_plugin import GradeWithForceLab
+from grader.nbgrader_plugin import DropDuplicateIds, GradeWithForceLab, RestoreDeletedCells
 
 c = get_config()  # noqa: F821 - provided by nbgrader when it loads this file
 
@@ -31,7 +33,16 @@ c.ClearSolutions.code_stub = {"python": "# YOUR CODE HERE\nraise NotImplementedE
 c.ClearSolutions.text_stub = "YOUR ANSWER HERE"
 
 # A deleted autograder cell is put back from the gradebook (it would otherwise score NULL, silently).
+# RestoreDeletedCells is nbgrader's OverwriteCells with that step fixed for cells below a read-only cell;
+# DropDuplicateIds is its DeduplicateIds without the leftover that fails a notebook with a pasted cell.
 c.OverwriteCells.add_missing_cells = True
+c.Autograde.sanitize_preprocessors = [
+    ClearOutput,
+    DropDuplicateIds,
+    OverwriteKernelspec,
+    RestoreDeletedCells,
+    CheckCellMetadata,
+]
 
 c.Autograde.autograde_preprocessors = [
     GradeWithForceLab,
