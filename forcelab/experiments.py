@@ -216,7 +216,7 @@ class StaticPush(Experiment):
             deflection = trace.tip_pos[end, self.axis].mean() - x_home[self.axis]  # [m]
             off_axis = np.delete(trace.tip_pos[end].mean(axis=0) - x_home, self.axis)
         else:
-            rotvec = np.array([_rotation_vector(quat_home, q) for q in trace.tip_quat[end]]).mean(axis=0)
+            rotvec = np.array([metrics.rotation_vector(quat_home, q) for q in trace.tip_quat[end]]).mean(axis=0)
             deflection = rotvec[self.axis - 3]  # [rad]
             off_axis = np.delete(rotvec, self.axis - 3)
         speed = np.abs(np.diff(trace.tip_pos[end], axis=0)).max() / DT if len(trace) > 2 else np.inf
@@ -245,20 +245,11 @@ def hold_pose_torques(model, data, x_des, quat_des) -> np.ndarray:
     jac_pos, jac_rot = np.zeros((3, model.nv)), np.zeros((3, model.nv))
     mujoco.mj_jacBody(model, data, jac_pos, jac_rot, ee)
     J = np.vstack([jac_pos, jac_rot])
-    error = np.concatenate([x_des - data.xpos[ee], _rotation_vector(data.xquat[ee], quat_des)])
+    error = np.concatenate([x_des - data.xpos[ee], metrics.rotation_vector(data.xquat[ee], quat_des)])
     stiffness = np.array([HOLD_STIFFNESS] * 3 + [100.0] * 3)
     damping = np.array([150.0] * 3 + [10.0] * 3)
     tau = J.T @ (stiffness * error - damping * (J @ data.qvel)) + data.qfrc_bias - 5.0 * data.qvel
     return np.clip(tau, *model.actuator_ctrlrange.T)
-
-
-def _rotation_vector(quat_from, quat_to) -> np.ndarray:
-    """World-axes rotation vector [rad] from ``quat_from`` to ``quat_to``."""
-    local = np.zeros(3)
-    mujoco.mju_subQuat(local, np.asarray(quat_to, float), np.asarray(quat_from, float))
-    R_from = np.zeros(9)
-    mujoco.mju_quat2Mat(R_from, np.asarray(quat_from, float))
-    return R_from.reshape(3, 3) @ local
 
 
 @dataclasses.dataclass

@@ -67,6 +67,17 @@ def rotation_angle(quat_a: np.ndarray, quat_b: np.ndarray) -> np.ndarray:
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
 
 
+def rotation_vector(quat_from, quat_to) -> np.ndarray:
+    """(3,) [rad] world-axes rotation vector that turns ``quat_from`` into ``quat_to`` (the short way round)."""
+    import mujoco
+
+    local = np.zeros(3)
+    mujoco.mju_subQuat(local, np.asarray(quat_to, float), np.asarray(quat_from, float))  # in quat_from's frame
+    R_from = np.zeros(9)
+    mujoco.mju_quat2Mat(R_from, np.asarray(quat_from, float))
+    return R_from.reshape(3, 3) @ local
+
+
 def position_error(trace: Trace, x_ref, axes=(0, 1, 2), rows: slice = slice(None)) -> np.ndarray:
     """(N,) [m] distance from ``x_ref`` over the given world axes."""
     axes = list(axes)

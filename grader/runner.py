@@ -254,6 +254,21 @@ def run_criterion(
     return result, failed
 
 
+def history_problem(run: Run, function: str, keys) -> str:
+    """Why the history dict ``function`` returned in ``run`` is not one row per step of ``keys``; '' if it is."""
+    returned = run.returned
+    if not isinstance(returned, dict) or "dict" not in returned:
+        return f"{function} did not return a dict"
+    history = returned["dict"]
+    missing = [key for key in keys if "array" not in history.get(key, {})]
+    if missing:
+        return f"the history {function} returned lacks {', '.join(missing)}"
+    wrong = [key for key in keys if len(history[key]["array"]) != len(run.trace)]
+    if wrong:
+        return f"the history's {', '.join(wrong)} should have one row per step ({len(run.trace)})"
+    return ""
+
+
 def fmt(value: float, unit: str = "", digits: int = 3) -> str:
     """A number for a student to read: 3 significant digits and its unit."""
     if value is None or not math.isfinite(value):

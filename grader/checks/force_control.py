@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from forcelab import experiments
-from grader.runner import Outcome, StudentError, check, fmt
+from grader.runner import Outcome, StudentError, check, fmt, history_problem
 
 CHECKS: list = []
 BIAS = 1.5  # [N] unmodelled load in every regulation run
@@ -136,26 +136,13 @@ def regulation_5(ctx) -> Outcome:
     variant = {"table_top_z": 0.42, "friction": 0.3, "probe_mass": 0.6}
     run, problem = _run(ctx, experiments.ForceRegulation(force=5.0, bias=BIAS, use_run_function=True, variant=variant))
     f = run.figures
-    history_ok, why = _history(run, ("time", "z", "force_z", "force_des"))
+    history = history_problem(run, "run_force_control", ("time", "z", "force_z", "force_des"))
+    history_ok, why = not history, f"; {history}" if history else ""
     return Outcome(
         0.8 * _steady_ok(f) + 0.2 * history_ok,
         f"with your run_force_control, on a table 2 cm higher with a 0.6 kg probe: {_steady_text(f, 5.0)}"
         f"{why}{problem}",
     )
-
-
-def _history(run, keys) -> tuple[bool, str]:
-    returned = run.returned
-    if not isinstance(returned, dict) or "dict" not in returned:
-        return False, "; run_force_control did not return a dict"
-    history = returned["dict"]
-    missing = [key for key in keys if "array" not in history.get(key, {})]
-    if missing:
-        return False, f"; the returned history lacks {', '.join(missing)}"
-    wrong = [key for key in keys if len(history[key]["array"]) != len(run.trace)]
-    if wrong:
-        return False, f"; history {', '.join(wrong)} should have one row per step ({len(run.trace)})"
-    return True, ""
 
 
 @check("integral action under a 3 N unmodelled load", 3.0, CHECKS, needed_by=SURFACE)

@@ -36,23 +36,15 @@ import math
 import mujoco
 import numpy as np
 
-from forcelab import experiments, scene
+from forcelab import experiments, metrics, scene
 from grader.checks.jacobian import configurations
-from grader.runner import Outcome, StudentError, check, fmt
+from grader.runner import Outcome, StudentError, check, fmt, history_problem
 
 CHECKS: list = []
 NEEDED = ()
 POSTURE_LIMIT = 0.05  # [rad] nullspace component of (q - q_home) allowed at the end of a run
 STIFFNESS_TOLERANCE = 0.10  # relative
 QUERY_TOLERANCE = 1e-6
-
-
-def _rotation_vector_world(quat_from, quat_to) -> np.ndarray:
-    local = np.zeros(3)
-    mujoco.mju_subQuat(local, np.asarray(quat_to, float), np.asarray(quat_from, float))
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(quat_from, float))
-    return R.reshape(3, 3) @ local
 
 
 def _rotate_world(quat, axis, angle) -> np.ndarray:
@@ -121,7 +113,7 @@ def _orientation_cases():
             ((1, -2, 1), 2.5, False, "2.5 rad (the short way round)"),
         ):
             quat_des = _rotate_world(quat, axis, angle)
-            truth = _rotation_vector_world(quat, quat_des)
+            truth = metrics.rotation_vector(quat, quat_des)
             cases.append((q, x, quat_des * (-1.0 if flip else 1.0), truth, label))
     return cases
 
@@ -352,7 +344,8 @@ def step4(ctx) -> Outcome:
         abs(f["steady_force"] - f["expected_steady_force"]) <= 0.2 * f["expected_steady_force"] for f in (s, k)
     )
     order_ok = s["peak_force"] < k["peak_force"] and s["steady_force"] < k["steady_force"]
-    history_ok, history_why = _history_ok(soft, ("time", "x", "x_des", "force", "torque"))
+    history = history_problem(soft, "run_impedance_control", ("time", "x", "x_des", "force", "torque"))
+    history_ok, history_why = not history, f"; {history}" if history else ""
     score = 0.5 * steady_ok + 0.25 * order_ok + 0.25 * history_ok
     return Outcome(
         score,
@@ -362,21 +355,6 @@ def step4(ctx) -> Outcome:
         f"soft vs {fmt(k['peak_force'], 'N')} stiff (compliant must be lower){history_why}"
         f"{problem_soft or problem_stiff}",
     )
-
-
-def _history_ok(run, keys) -> tuple[bool, str]:
-    returned = run.returned
-    if not isinstance(returned, dict) or "dict" not in returned:
-        return False, "; run_impedance_control did not return a dict"
-    history = returned["dict"]
-    steps = len(run.trace)
-    missing = [key for key in keys if key not in history or "array" not in history[key]]
-    if missing:
-        return False, f"; the returned history lacks {', '.join(missing)}"
-    wrong = [key for key in keys if len(history[key]["array"]) != steps]
-    if wrong:
-        return False, f"; history {', '.join(wrong)} should have one row per step ({steps})"
-    return True, ""
 
 
 @check("torques within actuator limits", 2.0, CHECKS)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 from forcelab import experiments
-from grader.runner import Outcome, check, fmt
+from grader.runner import Outcome, check, fmt, history_problem
 
 CHECKS: list = []
 PATHS = {
@@ -86,18 +86,10 @@ def hidden_b(ctx) -> Outcome:
 def history(ctx) -> Outcome:
     ctx.require("surface_following", "ForceController")
     run = ctx.run(PATHS["the lab's circle"])
-    keys = ("time", "x", "y", "z", "force_z")
-    returned = run.returned
-    if not isinstance(returned, dict) or "dict" not in returned:
-        return Outcome(0.0, "surface_following did not return a dict")
-    history = returned["dict"]
-    missing = [key for key in keys if "array" not in history.get(key, {})]
-    if missing:
-        return Outcome(0.0, f"the returned history lacks {', '.join(missing)}")
-    lengths = {len(history[key]["array"]) for key in keys}
-    if lengths != {len(run.trace)}:
-        return Outcome(0.5, f"history arrays should have one row per step ({len(run.trace)}); got {sorted(lengths)}")
-    force_z = history["force_z"]["array"]
+    problem = history_problem(run, "surface_following", ("time", "x", "y", "z", "force_z"))
+    if problem:
+        return Outcome(0.0, problem)
+    force_z = run.returned["dict"]["force_z"]["array"]
     pushing = float((force_z[-100:] < 0).mean()) if len(force_z) else 0.0
     return Outcome(
         0.5 + 0.5 * (pushing > 0.9),
