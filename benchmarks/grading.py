@@ -1,0 +1,904 @@
+"""How long grading takes on this machine: one submission, a class, the control loop, the process boundary.
+
+Run it from the repository root (nbgrader needs the venv's ``bin`` on ``PATH``;
+this script puts it there for its own subprocesses)::
+
+    /work/venv/bin/python benchmarks/grading.py            # everything: ~10 min on 2 quiet cores, more under load
+    /work/venv/bin/python benchmarks/grading.py --only 3,4 # some sections only
+
+It measures, in one run, and prints beside each target:
+
+1. one submission (the reference solution as a student hands it in: the
+   release notebooks with the instructor's solution cells filled in, i.e.
+   ``notebooks/source/lab07`` in notebook form): ``forcelab grade --json``
+   as a subprocess, ``grade.grade()`` in this process, and ``nbgrader
+   autograde`` in a temporary course with the grade-record cache empty (so
+   the physics runs inside nbgrader through ``GradeWithForceLab``), beside
+   ``nbgrader autograde`` of a one-cell assignment run by nbgrader's own
+   ``Execute`` preprocessor;
+2. a class of copies of that submission (each with one comment line changed,
+   so every submission hash differs) through ``grader.course.autograde``
+   with 2 workers, the records phase (the physics) timed apart from
+   nbgrader's phases; then the records of a few of them graded again with 1
+   worker and with 2, back to back, for the speed-up (``--full``: all);
+3. control steps per second: bare ``mj_step``, the reference impedance loop
+   in plain Python, the same loop under the grader's recording
+   (``sim.record_run``, the harness's ``op_experiment``, a whole check run
+   through a sandbox), and the grader's ``sim.replay``;
+4. the isolation overhead: ``grade.grade(isolated=True)`` against
+   ``isolated=False``, the cost of one round trip through a started
+   :class:`grader.sandbox.Sandbox`, and surface following graded with the
+   ForceController as a remote (lockstep) substitute.
+
+It is a benchmark, not a test: it says PASS/MISS per target and exits 0.
+The machine is shared and noisy: compare figures within one run; cheap
+measurements are repeated and their median is shown; the expensive ones
+(whole gradings) run once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import cProfile
+import json
+import os
+import pstats
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+VENV_BIN = Path(sys.executable).parent
+# nbgrader calls the `alembic` program of its environment (see /work/shared/conventions.md)
+os.environ["PATH"] = str(VENV_BIN) + os.pathsep + os.environ.get("PATH", "")
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import mujoco  # noqa: E402
+import nbformat  # noqa: E402
+import numpy as np  # noqa: E402
+
+from forcelab import experiments, harness, scene, sim, tasks, wire  # noqa: E402
+from grader import course, grade, records, submission, substitutes  # noqa: E402
+from grader.nbgrader_plugin import records_dir  # noqa: E402
+from grader.rubric import CRITERIA  # noqa: E402
+from grader.runner import Context, run_criterion  # noqa: E402
+from grader.sandbox import Sandbox  # noqa: E402
+
+ASSIGNMENT = course.ASSIGNMENT
+TRIVIAL_ASSIGNMENT = "one_cell"
+TIMESTAMP = "2026-12-14 12:00:00.000000 UTC"  # nbgrader's submitted/<student>/<assignment>/timestamp.txt
+
+TARGET_NBGRADER_SECONDS = 30.0  # [s] one full submission through nbgrader autograde, 2 cores
+TARGET_CHECK_OVERHEAD = 2.0  # [-] time per step under the grader's machinery / plain Python loop
+TARGET_ISOLATION = 1.5  # [-] grade(isolated=True) / grade(isolated=False)
+
+CLASS_SIZE = 20  # submissions in the class of section 2
+JOBS_SUBSET = 4  # submissions whose records are graded again, jobs=1 then jobs=2 (--full: the whole class)
+LOOP_SECONDS = 5.0  # [s] simulated time of each control-loop measurement (2500 steps of 2 ms)
+ROUND_TRIPS = 300  # requests timed per round-trip figure
+
+
+# -- small utilities -----------------------------------------------------------
+
+
+def timed(function: Callable, *args, **kwargs) -> tuple[float, object]:
+    """(wall seconds, return value) of one call."""
+    started = time.perf_counter()
+    value = function(*args, **kwargs)
+    return time.perf_counter() - started, value
+
+
+def median_seconds(function: Callable, repeat: int) -> float:
+    """Median wall time [s] of ``repeat`` calls."""
+    return statistics.median(timed(function)[0] for _ in range(repeat))
+
+
+@contextlib.contextmanager
+def stderr_to(path: Path):
+    """Send this process's fd 2 (autograde's progress bars, worker noise) to ``path``."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with open(path, "a") as log:
+        os.dup2(log.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+@contextlib.contextmanager
+def nbgrader_call_log():
+    """Within the block, every ``course.nbgrader(...)`` call is logged as (command, start, end) [perf_counter s]."""
+    calls: list[tuple[str, float, float]] = []
+    original = course.nbgrader
+
+    def logged(course_root, *arguments, **options):
+        started = time.perf_counter()
+        try:
+            return original(course_root, *arguments, **options)
+        finally:
+            calls.append((arguments[0], started, time.perf_counter()))
+
+    course.nbgrader = logged
+    try:
+        yield calls
+    finally:
+        course.nbgrader = original
+
+
+def ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else float("nan")
+
+
+def verdict(passed: bool) -> str:
+    return "PASS" if passed else "MISS"
+
+
+def print_section(title: str) -> None:
+    load = ", ".join(f"{value:.2f}" for value in os.getloadavg())
+    print(f"\n{title}\n{'=' * len(title)}\n  (load average {load} at the start)", flush=True)
+
+
+def print_rows(rows: list[tuple[str, str, str]]) -> None:
+    """Rows of (figure, value with unit, note)."""
+    width = max(len(row[0]) for row in rows)
+    value_width = max(len(row[1]) for row in rows)
+    for name, value, note in rows:
+        print(f"  {name:<{width}}  {value:>{value_width}}  {note}".rstrip(), flush=True)
+
+
+def seconds(value: float) -> str:
+    return f"{value:.2f} s"
+
+
+def per_step(seconds_per_step: float) -> str:
+    return f"{seconds_per_step * 1e6:.1f} µs/step"
+
+
+def rate(steps_per_second: float) -> str:
+    return f"{steps_per_second:,.0f} steps/s"
+
+
+# -- submissions and courses ---------------------------------------------------
+
+
+def write_reference_submission(folder: Path) -> Path:
+    """The reference solution in the form a student hands it in: release notebooks, solution cells filled in."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, notebook in course.student_notebooks(course.COURSE_ROOT, ASSIGNMENT).items():
+        nbformat.write(notebook, folder / name)
+    return folder
+
+
+def tag_submission(folder: Path, tag: str) -> None:
+    """Change one line of the submission (a comment in the surface_following cell): its hash changes, not its grade."""
+    path = folder / "05_surface_following.ipynb"
+    notebook = nbformat.read(path, as_version=4)
+    for cell in notebook.cells:
+        if cell.cell_type == "code" and "def surface_following(" in cell.source:
+            cell.source += f"\n# submission {tag}"
+            break
+    else:
+        raise RuntimeError("no surface_following cell to tag")
+    nbformat.write(notebook, path)
+
+
+def submit(course_root: Path, student: str, assignment: str, notebooks: Path, tag: str | None = None) -> Path:
+    """Put ``notebooks`` where ``nbgrader collect`` would: submitted/<student>/<assignment>, with timestamp.txt."""
+    destination = course_root / "submitted" / student / assignment
+    shutil.copytree(notebooks, destination, ignore=shutil.ignore_patterns("*.txt", "__pycache__"))
+    if tag is not None:
+        tag_submission(destination, tag)
+    (destination / "timestamp.txt").write_text(TIMESTAMP, encoding="utf-8")
+    return destination
+
+
+def make_lab_course(root: Path) -> Path:
+    """A course like notebooks/ (same nbgrader_config.py, so GradeWithForceLab), with lab07 generated."""
+    (root / "source").mkdir(parents=True)
+    shutil.copy(course.COURSE_ROOT / course.CONFIG_FILE, root / course.CONFIG_FILE)
+    shutil.copytree(course.COURSE_ROOT / "source" / ASSIGNMENT, root / "source" / ASSIGNMENT)
+    course.nbgrader(root, "generate_assignment", ASSIGNMENT, "--force")
+    return root
+
+
+def make_trivial_course(root: Path) -> Path:
+    """An nbgrader course with default preprocessors (Execute) and a one-cell assignment: one autograder test."""
+    (root / "source" / TRIVIAL_ASSIGNMENT).mkdir(parents=True)
+    (root / "nbgrader_config.py").write_text('c = get_config()\nc.CourseDirectory.course_id = "trivial"\n')
+    test_cell = nbformat.v4.new_code_cell(
+        "assert 1 + 1 == 2",
+        metadata={
+            "nbgrader": {
+                "grade": True,
+                "grade_id": "test_one",
+                "locked": True,
+                "points": 1,
+                "schema_version": 3,
+                "solution": False,
+                "task": False,
+            }
+        },
+    )
+    notebook = nbformat.v4.new_notebook(cells=[test_cell])
+    notebook.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nbformat.write(notebook, root / "source" / TRIVIAL_ASSIGNMENT / "one.ipynb")
+    course.nbgrader(root, "generate_assignment", TRIVIAL_ASSIGNMENT, "--force")
+    return root
+
+
+def nbgrader_autograde(course_root: Path, assignment: str, student: str) -> float:
+    """Wall time [s] of ``nbgrader autograde <assignment> --student=<student> --force`` (whole command)."""
+    elapsed, _ = timed(course.nbgrader, course_root, "autograde", assignment, f"--student={student}", "--force")
+    return elapsed
+
+
+# -- section 1: one submission -------------------------------------------------
+
+
+def grade_with_cli(path: Path) -> dict:
+    """``forcelab grade PATH --json`` as a subprocess: wall time [s] and the total it printed."""
+    command = [str(VENV_BIN / "forcelab"), "grade", str(path), "--json"]
+    elapsed, completed = timed(subprocess.run, command, capture_output=True, text=True, check=True)
+    return {"seconds": elapsed, "total": json.loads(completed.stdout)["total"]}
+
+
+def cli_startup(repeat: int = 2) -> float:
+    """[s] ``forcelab grade --help``: the command's start-up (Python, imports, argparse), median."""
+    command = [str(VENV_BIN / "forcelab"), "grade", "--help"]
+    return median_seconds(lambda: subprocess.run(command, check=True, capture_output=True), repeat)
+
+
+def import_seconds(statement: str, repeat: int = 2) -> float:
+    """[s] ``statement`` (imports) timed inside a fresh Python (interpreter start excluded), median."""
+    code = f"import time; t = time.perf_counter(); {statement}; print(time.perf_counter() - t)"
+    runs = [float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+            for _ in range(repeat)]  # fmt: skip
+    return statistics.median(runs)
+
+
+def grade_in_process(loaded: submission.Submission, isolated: bool, criteria: list[str] | None = None) -> dict:
+    """``grade.grade()`` here: total wall [s], per criterion wall (sandbox start to close) and runner seconds."""
+    marks: dict[str, float] = {}
+    walls: dict[str, float] = {}
+
+    def progress(event, value):
+        if event == "start":
+            marks[value] = time.perf_counter()
+        else:
+            walls[value.name] = time.perf_counter() - marks[value.name]
+
+    elapsed, result = timed(grade.grade, loaded, isolated=isolated, progress=progress, criteria=criteria)
+    return {
+        "seconds": elapsed,
+        "total": result.total,
+        "criteria": walls,
+        "runner": {name: value.seconds for name, value in result.criteria.items()},
+        "result": result,
+    }
+
+
+def feedback_plot_seconds(result) -> float:
+    """[s] rendering the feedback plots of a graded submission (done once per submission, in the record)."""
+    from grader import feedback
+
+    return timed(lambda: {name: feedback.criterion_plots(value) for name, value in result.criteria.items()})[0]
+
+
+def nbgrader_one_submission(work: Path, notebooks: Path) -> dict:
+    """lab07 through nbgrader autograde with the record cache empty, then again with it warm."""
+    root = make_lab_course(work / "lab_course")
+    submit(root, "reference", ASSIGNMENT, notebooks)
+    cache = records_dir(root, ASSIGNMENT)
+    shutil.rmtree(cache, ignore_errors=True)  # empty: the physics runs inside nbgrader
+    cold = nbgrader_autograde(root, ASSIGNMENT, "reference")
+    record = records.load(cache, "reference")
+    warm = nbgrader_autograde(root, ASSIGNMENT, "reference")  # the record is reused: nbgrader's own cost
+    return {
+        "cold": cold,
+        "warm": warm,
+        "record_total_seconds": record["seconds_total"],
+        "record_criteria_seconds": record["seconds"],
+        "total": record["grade"]["total"],
+    }
+
+
+def nbgrader_trivial(work: Path, repeat: int = 3) -> dict:
+    """The baseline: nbgrader autograde of a one-cell assignment, executed by nbgrader's Execute (median)."""
+    root = make_trivial_course(work / "trivial_course")
+    submit(root, "student", TRIVIAL_ASSIGNMENT, root / "release" / TRIVIAL_ASSIGNMENT)
+    times = [nbgrader_autograde(root, TRIVIAL_ASSIGNMENT, "student") for _ in range(repeat)]
+    return {"seconds": statistics.median(times), "all": times}
+
+
+def section_one(work: Path, notebooks: Path, figures: dict) -> None:
+    print_section("1. One submission (the reference solution, 6 notebooks)")
+    loaded = submission.load(notebooks)
+    cli = grade_with_cli(notebooks)
+    startup = cli_startup()
+    grading_imports = import_seconds("import grader.grade, grader.report, grader.submission")
+    lark_grammars = import_seconds("import rfc3987_syntax")
+    isolated = grade_in_process(loaded, isolated=True)
+    plots = feedback_plot_seconds(isolated["result"])
+    nbg = nbgrader_one_submission(work, notebooks)
+    trivial = nbgrader_trivial(work)
+    figures.update(one_isolated=isolated, nbgrader=nbg, trivial=trivial)
+
+    names = list(CRITERIA)
+    head = f"  {'criterion':<18}{'(b) grade.grade()':>20}{'(b) checks only':>17}{'(c) inside nbgrader':>21}"
+    print(head)
+    print(f"  {'':<18}{'wall, s':>20}{'runner, s':>17}{'record, s':>21}")
+    for name in names:
+        print(
+            f"  {name:<18}{isolated['criteria'][name]:>20.2f}{isolated['runner'][name]:>17.2f}"
+            f"{nbg['record_criteria_seconds'][name]:>21.2f}"
+        )
+    print(
+        f"  {'total':<18}{isolated['seconds']:>20.2f}{sum(isolated['runner'].values()):>17.2f}"
+        f"{nbg['record_total_seconds']:>21.2f}   (record total includes the feedback plots)"
+    )
+    print("  ((a) forcelab grade --json prints no per-criterion times: its whole-command time is below)\n")
+    rows = [
+        ("(a) forcelab grade --json, whole command", seconds(cli["seconds"]), f"score {cli['total']:g}/100"),
+        ("    its start-up: forcelab grade --help", seconds(startup), "Python + cli.main's imports + argparse"),
+        (
+            "    imports grading needs (grader.grade, report, submission)",
+            seconds(grading_imports),
+            "cli.main also imports grader.course -> nbgrader, nbformat",
+        ),
+        (
+            "    import rfc3987_syntax (jsonschema -> nbformat -> nbgrader)",
+            seconds(lark_grammars),
+            "lark grammars built at import, in every nbgrader process",
+        ),
+        (
+            "(b) grade.grade(isolated=True), in process",
+            seconds(isolated["seconds"]),
+            f"score {isolated['total']:g}/100",
+        ),
+        ("    feedback plots of that grade (matplotlib)", seconds(plots), "rendered once per record"),
+        ("(c) nbgrader autograde lab07, record cache empty", seconds(nbg["cold"]), f"score {nbg['total']:g}/100"),
+        ("    of which the plugin's grade record", seconds(nbg["record_total_seconds"]), "grade + plots"),
+        ("    nbgrader autograde lab07, record cached", seconds(nbg["warm"]), "nbgrader's own cost, 6 notebooks"),
+        (
+            "    baseline: nbgrader autograde, 1-cell notebook",
+            seconds(trivial["seconds"]),
+            "Execute preprocessor; median of " + ", ".join(f"{t:.2f}" for t in trivial["all"]) + " s",
+        ),
+        ("    ratio lab07 (cache empty) / 1-cell baseline", f"{ratio(nbg['cold'], trivial['seconds']):.1f} x", ""),
+        ("    ratio lab07 (cached) / 1-cell baseline", f"{ratio(nbg['warm'], trivial['seconds']):.1f} x", ""),
+    ]
+    print_rows(rows)
+    passed = nbg["cold"] < TARGET_NBGRADER_SECONDS
+    figures["targets"].append(
+        (
+            "1. one full submission through nbgrader autograde",
+            f"{nbg['cold']:.1f} s",
+            f"< {TARGET_NBGRADER_SECONDS:g} s",
+            passed,
+        )
+    )
+    print(
+        f"  target: < {TARGET_NBGRADER_SECONDS:g} s through nbgrader on 2 cores: {nbg['cold']:.1f} s  {verdict(passed)}"
+    )
+
+
+# -- section 2: class throughput -----------------------------------------------
+
+
+def make_class(work: Path, notebooks: Path, size: int) -> tuple[Path, list[str]]:
+    root = make_lab_course(work / "class_course")
+    students = [f"student{index:02d}" for index in range(1, size + 1)]
+    for student in students:
+        submit(root, student, ASSIGNMENT, notebooks, tag=student)
+    hashes = {records.submission_hash(root / "submitted" / s / ASSIGNMENT) for s in students}
+    if len(hashes) != size:
+        raise RuntimeError("class submissions do not all differ")
+    return root, students
+
+
+def autograde_class(root: Path, jobs: int, students: list[str], full: bool, log_file: Path) -> dict:
+    """``course.autograde`` timed; the records phase and nbgrader's phases split by logging its nbgrader calls."""
+    with nbgrader_call_log() as calls, stderr_to(log_file):
+        started = time.perf_counter()
+        result = course.autograde(
+            root, ASSIGNMENT, jobs=jobs, students=students, feedback=full, export_grades=full, log=lambda _: None
+        )
+        ended = time.perf_counter()
+    autogrades = [(s, e) for command, s, e in calls if command == "autograde"]
+    records_end = autogrades[0][0] if autogrades else (calls[0][1] if calls else ended)
+    phases = {
+        "records": records_end - started,
+        "gradebook": sum(e - s for s, e in autogrades),
+        "feedback": sum(e - s for command, s, e in calls if command == "generate_feedback"),
+        "export": sum(e - s for command, s, e in calls if command == "export"),
+    }
+    totals = [row["total"] for row in course.class_table(root, ASSIGNMENT) if row["student"] in students]
+    return {
+        "seconds": ended - started,
+        "phases": phases,
+        "graded": len(result["graded"]),
+        "nbgrader_autogrades": len(autogrades),
+        "failed": result["failed"],
+        "all_full_marks": all(total == 100.0 for total in totals),
+    }
+
+
+def regrade_records(root: Path, students: list[str], jobs: int, log_file: Path) -> dict:
+    """The records phase alone for ``students``: their records deleted, the gradebook current (nbgrader skipped)."""
+    for student in students:
+        records.record_path(records_dir(root, ASSIGNMENT), student).unlink(missing_ok=True)
+    return autograde_class(root, jobs, students, False, log_file)
+
+
+def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figures: dict) -> None:
+    print_section(f"2. Class throughput: {size} submissions through grader.course.autograde")
+    root, students = make_class(work, notebooks, size)
+    log_file = work / "autograde-stderr.log"
+    two = autograde_class(root, 2, students, True, log_file)
+    # jobs=1 against jobs=2 on the same submissions, back to back (the load of the shared machine drifts)
+    subset = students[:subset_size]
+    one = regrade_records(root, subset, 1, log_file)
+    two_again = regrade_records(root, subset, 2, log_file)
+    figures.update(class_two=two, class_one=one)
+
+    def per_minute(count, elapsed):
+        return f"{60.0 * count / elapsed:.2f} submissions/min" if elapsed > 0 else "n/a"
+
+    p2, p1, p2_again = two["phases"], one["phases"], two_again["phases"]
+    rate_1 = ratio(one["graded"], p1["records"])
+    rate_2 = ratio(two_again["graded"], p2_again["records"])
+    gradebook_each = ratio(p2["gradebook"], two["nbgrader_autogrades"])
+    nbgrader_phases = p2["gradebook"] + p2["feedback"] + p2["export"]
+    projected_1 = size / rate_1 + nbgrader_phases
+    rows = [
+        ("jobs=2, whole autograde (records, gradebook, feedback, export)", seconds(two["seconds"]),
+         per_minute(size, two["seconds"])),
+        ("        records phase (the physics, 2 workers)", seconds(p2["records"]),
+         per_minute(two["graded"], p2["records"])),
+        ("        gradebook phase (nbgrader autograde per student, serial)", seconds(p2["gradebook"]),
+         f"{per_minute(two['nbgrader_autogrades'], p2['gradebook'])}; {gradebook_each:.2f} s each"),
+        ("        generate_feedback (whole class, one nbgrader run)", seconds(p2["feedback"]),
+         f"{ratio(p2['feedback'], size):.2f} s per student"),
+        ("        export", seconds(p2["export"]), ""),
+        (f"records phase only, {one['graded']} submissions, jobs=1", seconds(p1["records"]),
+         per_minute(one["graded"], p1["records"])),
+        (f"records phase only, the same {two_again['graded']}, jobs=2", seconds(p2_again["records"]),
+         f"{per_minute(two_again['graded'], p2_again['records'])}; right after jobs=1"),
+        ("records phase speed-up, jobs=2 / jobs=1", f"{ratio(rate_2, rate_1):.2f} x", "(2 cores, shared)"),
+        (f"jobs=1, whole autograde of {size}, projected", seconds(projected_1),
+         f"{per_minute(size, projected_1)} (records at the jobs=1 rate + the nbgrader phases above)"),
+    ]  # fmt: skip
+    print_rows(rows)
+    problems = {**two["failed"], **one["failed"], **two_again["failed"]}
+    full_marks = two["all_full_marks"] and one["all_full_marks"] and two_again["all_full_marks"]
+    print(f"  every submission graded 100/100: {full_marks}; failures: {problems or 'none'}")
+    figures["targets"].append(
+        ("2. class throughput (no target set)", per_minute(size, two["seconds"]) + " at jobs=2", "-", None)
+    )
+
+
+# -- section 3: control steps per second ---------------------------------------
+
+
+def load_student_harness(loaded: submission.Submission, workdir: Path) -> harness.Harness:
+    """The harness in this process, with the submission's code loaded (as the student's process has it)."""
+    student = harness.Harness(str(workdir), None)
+    student.op_load({"modules": loaded.modules, "substitutes": {}})
+    return student
+
+
+def impedance_hold_drive(lab: experiments.Lab, steps: int) -> Callable:
+    """The plain controller loop: ImpedanceController.compute_torques + mujoco.mj_step, holding home."""
+
+    def drive(model, data):
+        controller = lab.ImpedanceController(model, data, model.body(scene.EE_BODY).id)
+        x_home, quat_home = tasks.home_pose(model, data)
+        for _ in range(steps):
+            data.ctrl[:] = controller.compute_torques(x_home, quat_home)
+            mujoco.mj_step(model, data)  # looked up at call time: sim.recording's wrapper when recording
+
+    return drive
+
+
+def interleaved_times(runs: dict[str, Callable[[], object]], repeat: int) -> dict[str, list[float]]:
+    """Wall times [s] of each callable, run in turn ``repeat`` times (a load change hits all of them alike)."""
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(repeat):
+        for name, run in runs.items():
+            times[name].append(timed(run)[0])
+    return times
+
+
+def loop_seconds_per_step(loaded, student: harness.Harness, experiment: experiments.Hold, repeat: int = 5) -> tuple:
+    """({measurement: median s/step}, {measurement: best s/step}, ctrl): one loop, bare and under each layer.
+
+    bare: mujoco.mj_step alone (10x the steps); plain: the Python loop on a fresh episode (sim.start included,
+    as record_run includes it); record_run: the loop under sim.record_run; op_experiment: the harness's request
+    handler (the student's process); check_isolated / check_in_process: a whole check run, Context.run
+    (the student's run, the answer over the pipe, the grader's replay and measure); replay: sim.replay.
+    """
+    steps = int(round(experiment.duration / experiments.DT))
+    episode = experiment.episode
+    drive = impedance_hold_drive(student.lab(), steps)
+    message = {"op": "experiment", "spec": experiment.spec()}
+    ctrl = student.op_experiment(message)["ctrl"]
+    bare_model, bare_data = scene.make_scene()
+
+    def bare():
+        step = mujoco.mj_step
+        for _ in range(10 * steps):
+            step(bare_model, bare_data)
+
+    def plain():
+        model, data = sim.start(episode)
+        drive(model, data)
+
+    modules = loaded.modules_for(grade.CRITERION_MODULES["impedance"])
+    with Sandbox(modules, isolated=True) as isolated, Sandbox(modules, isolated=False) as direct:
+        isolated.ensure_started()
+        direct.ensure_started()
+        times = interleaved_times(
+            {
+                "bare": bare,
+                "plain": plain,
+                "record_run": lambda: sim.record_run(episode, drive, steps),
+                "op_experiment": lambda: student.op_experiment(message),
+                "check_isolated": lambda: Context(isolated, "impedance").run(experiment),
+                "check_in_process": lambda: Context(direct, "impedance").run(experiment),
+                "replay": lambda: sim.replay(episode, ctrl),
+            },
+            repeat,
+        )
+    scale = {name: (10 if name == "bare" else 1) * steps for name in times}
+    median = {name: statistics.median(values) / scale[name] for name, values in times.items()}
+    best = {name: min(values) / scale[name] for name, values in times.items()}
+    return median, best, ctrl
+
+
+def recording_parts_seconds(ctrl: np.ndarray, calls: int = 2000) -> dict:
+    """[s/call] the pieces the recording adds to each step: the safety rule and the ground-truth sample."""
+    model, data = scene.make_scene()
+    row = np.asarray(ctrl[0], dtype=float)
+    recorder = sim.Recorder(model, data)
+
+    def fault_rule():
+        for _ in range(calls):
+            sim.torque_fault(model, row, data.time)
+
+    def sample():
+        for _ in range(calls):
+            recorder.sample(row)
+
+    def actuator_names():
+        for _ in range(calls):
+            for joint in range(model.nu):
+                _ = model.actuator(joint).name
+
+    return {
+        "torque_fault": median_seconds(fault_rule, 3) / calls,
+        "of which model.actuator(j).name": median_seconds(actuator_names, 3) / calls,
+        "Recorder.sample": median_seconds(sample, 3) / calls,
+    }
+
+
+def section_three(work: Path, loaded: submission.Submission, figures: dict) -> None:
+    print_section("3. Control steps per second (reference ImpedanceController holding home, 2 ms steps)")
+    experiment = experiments.Hold(duration=LOOP_SECONDS)
+    student = load_student_harness(loaded, work / "harness")
+    per, best, ctrl = loop_seconds_per_step(loaded, student, experiment)
+    parts = recording_parts_seconds(ctrl)
+    figures["loop"] = per
+    plain = per["plain"]
+
+    def versus_plain(name, extra=""):
+        return f"{per_step(per[name])}  {ratio(per[name], plain):.2f} x (b){extra}"
+
+    steps = int(round(LOOP_SECONDS / experiments.DT))
+    print(f"  {steps} steps per run ({LOOP_SECONDS:g} s simulated), median of 5 runs taken in turn\n")
+    rows = [
+        ("(a) bare mujoco.mj_step", rate(1 / per["bare"]), per_step(per["bare"])),
+        ("(b) plain Python loop: compute_torques + mj_step", rate(1 / plain), per_step(plain)),
+        ("(c) sim.record_run (recording wrapper)", rate(1 / per["record_run"]), versus_plain("record_run")),
+        ("(c) harness op_experiment (the student's process)", rate(1 / per["op_experiment"]),
+         versus_plain("op_experiment")),
+        ("(c) a whole check run, Context.run, isolated", rate(1 / per["check_isolated"]),
+         versus_plain("check_isolated", "  (student run + pipe + replay + measure)")),
+        ("(c) a whole check run, Context.run, in process", rate(1 / per["check_in_process"]),
+         versus_plain("check_in_process")),
+        ("(d) the grader's sim.replay", rate(1 / per["replay"]), versus_plain("replay")),
+        ("controller alone, (b) - (a)", "", per_step(plain - per["bare"])),
+        ("recording's cost, op_experiment - (b)", "", per_step(per["op_experiment"] - plain)),
+    ]  # fmt: skip
+    rows += [(f"  per step: {name}", "", per_step(value)) for name, value in parts.items()]
+    print_rows(rows)
+    overhead = ratio(per["op_experiment"], plain)
+    end_to_end = ratio(per["check_isolated"], plain)
+    print(
+        f"  best of 5 instead of median: op_experiment / plain {ratio(best['op_experiment'], best['plain']):.2f} x, "
+        f"record_run / plain {ratio(best['record_run'], best['plain']):.2f} x, "
+        f"whole check run / plain {ratio(best['check_isolated'], best['plain']):.2f} x"
+    )
+    passed = overhead < TARGET_CHECK_OVERHEAD
+    figures["targets"].append(
+        ("3. checks' simulation overhead, op_experiment / plain loop", f"{overhead:.2f} x",
+         f"< {TARGET_CHECK_OVERHEAD:g} x", passed)
+    )  # fmt: skip
+    figures["targets"].append(
+        ("3. the same, whole check run (with replay, measure, pipe)", f"{end_to_end:.2f} x",
+         f"< {TARGET_CHECK_OVERHEAD:g} x", end_to_end < TARGET_CHECK_OVERHEAD)
+    )  # fmt: skip
+    print(
+        f"  target: checks' overhead < {TARGET_CHECK_OVERHEAD:g} x the plain loop: {overhead:.2f} x (op_experiment) "
+        f"{verdict(passed)}; {end_to_end:.2f} x for a whole check run {verdict(end_to_end < TARGET_CHECK_OVERHEAD)}"
+    )
+
+
+# -- section 4: isolation overhead ---------------------------------------------
+
+
+def sandbox_start_seconds(loaded, isolated: bool, repeat: int = 3) -> float:
+    """[s] start a Sandbox, load the code, close it (what every criterion pays once)."""
+
+    def start_and_close():
+        with Sandbox(loaded.modules_for(grade.CRITERION_MODULES["analysis"]), isolated=isolated) as sandbox:
+            sandbox.ensure_started()
+
+    return median_seconds(start_and_close, repeat)
+
+
+def round_trip_seconds(loaded, count: int = ROUND_TRIPS) -> dict:
+    """{isolated flag: {query: {"median", "mean", "p90"} [s]}}: requests to two started sandboxes, taken in turn.
+
+    Queries: a 1-item jacobian query (the harness allocates an MjData and runs mj_forward twice), and an empty
+    one (nothing but the round trip: the message over the pipe and back, and the handler's dispatch).
+    """
+    model = scene.load_model()
+    queries = {
+        "jacobian": {
+            "op": "jacobian",
+            "items": [{"qpos": model.key(scene.HOME_KEY).qpos.tolist(), "body": scene.EE_BODY}],
+        },
+        "empty": {"op": "jacobian", "items": []},
+    }
+    modules = loaded.modules_for(grade.CRITERION_MODULES["jacobian"])
+    times = {flag: {name: [] for name in queries} for flag in (True, False)}
+    with Sandbox(modules, isolated=True) as isolated, Sandbox(modules, isolated=False) as direct:
+        sandboxes = {True: isolated, False: direct}
+        for sandbox in sandboxes.values():
+            sandbox.request(queries["jacobian"], 30.0)  # starts it, and loads the model
+        for _ in range(count):
+            for name, message in queries.items():
+                for flag, sandbox in sandboxes.items():
+                    times[flag][name].append(timed(sandbox.request, message, 30.0)[0])
+    return {
+        flag: {
+            name: {"median": float(np.median(v)), "mean": float(np.mean(v)), "p90": float(np.percentile(v, 90))}
+            for name, v in by_query.items()
+        }
+        for flag, by_query in times.items()
+    }
+
+
+def lockstep_codec_seconds(calls: int = 1000) -> float:
+    """[s] wire.encode + decode of one lockstep exchange: the ForceController call and its reply (JSON + base64)."""
+    call = {
+        "op": "ref_call", "target": "ForceController", "method": "compute_torques",
+        "args": [np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(6), 0.002], "pending_ctrl": np.zeros((1, 7)),
+    }  # fmt: skip
+    reply = {"result": {"tau": np.zeros(7), "force_after": np.zeros(6)}}
+
+    def codec():
+        for _ in range(calls):
+            wire.decode(wire.encode(call)[4:])
+            wire.decode(wire.encode(reply)[4:])
+
+    return median_seconds(codec, 3) / calls
+
+
+def surface_following_seconds(loaded, remote: bool, isolated: bool) -> dict:
+    """The surface_following criterion (3 circles), its ForceController the student's or the remote reference."""
+    parts = ["ForceController"] if remote else []
+    modules = loaded.modules_for(grade.CRITERION_MODULES["surface_following"])
+    calls, handling = [0], [0.0]
+    with Sandbox(modules, substitutes.for_parts(parts), None, isolated) as sandbox:
+        sandbox.submission = loaded
+        handle = sandbox.reference.handle
+
+        def counted(call):
+            calls[0] += 1
+            started = time.perf_counter()
+            try:
+                return handle(call)
+            finally:
+                handling[0] += time.perf_counter() - started
+
+        sandbox.reference.handle = counted
+        elapsed, (result, _) = timed(
+            run_criterion, "surface_following", CRITERIA["surface_following"],
+            grade.checks_of("surface_following"), sandbox, [],
+        )  # fmt: skip
+    return {
+        "seconds": elapsed,
+        "score": result.score,
+        "ref_calls": calls[0],
+        "handle_seconds": handling[0],  # the grader's reference answering the calls (mirror steps included)
+        "steps": sum(len(run.trace) for run in result.figures.values()),
+    }
+
+
+def grade_isolated_and_not(loaded: submission.Submission) -> dict:
+    """{isolated flag: {"criteria": {name: wall s}, "seconds": total, "total": score}}, criterion by criterion.
+
+    Each criterion is graded isolated and in process back to back (alternating which goes first), so that a
+    change of load on the shared machine falls on both. For the reference every check passes, so grading one
+    criterion alone is what grade.grade does for it inside a whole grading (no substitutes).
+    """
+    out = {flag: {"criteria": {}, "seconds": 0.0, "total": 0.0} for flag in (True, False)}
+    for index, name in enumerate(CRITERIA):
+        for flag in (True, False) if index % 2 == 0 else (False, True):
+            graded = grade_in_process(loaded, flag, criteria=[name])
+            out[flag]["criteria"][name] = graded["seconds"]
+            out[flag]["seconds"] += graded["seconds"]
+            out[flag]["total"] += graded["total"]
+    return out
+
+
+def section_four(loaded: submission.Submission, figures: dict) -> None:
+    print_section("4. Isolation overhead (student code in its own process vs in this one)")
+    graded = grade_isolated_and_not(loaded)
+    isolated, direct = graded[True], graded[False]
+    starts = {flag: sandbox_start_seconds(loaded, flag) for flag in (True, False)}
+    trips = round_trip_seconds(loaded)
+    follow = {
+        (remote, flag): surface_following_seconds(loaded, remote, flag)
+        for remote, flag in ((False, True), (True, True), (True, False))
+    }
+
+    print("  grade.grade(criteria=[one]) per criterion, isolated and in process back to back")
+    print(f"  {'criterion':<18}{'isolated, s':>13}{'in process, s':>15}{'ratio':>8}")
+    for name in CRITERIA:
+        a, b = isolated["criteria"][name], direct["criteria"][name]
+        print(f"  {name:<18}{a:>13.2f}{b:>15.2f}{ratio(a, b):>7.2f}x")
+    total_ratio = ratio(isolated["seconds"], direct["seconds"])
+    print(f"  {'total':<18}{isolated['seconds']:>13.2f}{direct['seconds']:>15.2f}{total_ratio:>7.2f}x")
+    print(f"  scores: isolated {isolated['total']:g}/100, in process {direct['total']:g}/100\n")
+
+    plain, remote, remote_direct = follow[(False, True)], follow[(True, True)], follow[(True, False)]
+    lockstep_trip = ratio(remote["seconds"] - remote_direct["seconds"], remote["ref_calls"])
+    codec = lockstep_codec_seconds()
+
+    def ms(value):
+        return f"{value * 1e3:.3f} ms"
+
+    def trip(flag, what):
+        d = trips[flag][what]
+        return ms(d["median"]), f"mean {ms(d['mean'])}, p90 {ms(d['p90'])} ({ROUND_TRIPS} requests, in turn)"
+
+    boundary = {k: trips[True]["empty"][k] - trips[False]["empty"][k] for k in ("median", "mean")}
+    rows = [
+        ("sandbox start + load + close, isolated", seconds(starts[True]), "paid once per criterion, 5 per submission"),
+        ("sandbox start + load + close, in process", seconds(starts[False]), ""),
+        ("round trip, 1-item jacobian query, isolated", *trip(True, "jacobian")),
+        ("round trip, 1-item jacobian query, in process", *trip(False, "jacobian")),
+        ("round trip, empty query, isolated", *trip(True, "empty")),
+        ("round trip, empty query, in process", *trip(False, "empty")),
+        ("process boundary per round trip (empty query)", ms(boundary["median"]),
+         f"isolated - in process, medians (means: {ms(boundary['mean'])})"),
+        ("surface following, student's ForceController, isolated", seconds(plain["seconds"]),
+         f"{plain['score']:g}/20, {plain['steps']} steps, {plain['ref_calls']} reference calls"),
+        ("surface following, remote reference ForceController, isolated", seconds(remote["seconds"]),
+         f"{remote['score']:g}/20, {remote['ref_calls']} reference calls "
+         f"({ratio(remote['ref_calls'], remote['steps']):.2f}/step), {remote['handle_seconds']:.2f} s answering them; "
+         f"{ratio(remote['seconds'], plain['seconds']):.2f} x the student's own"),
+        ("surface following, remote reference, in process", seconds(remote_direct["seconds"]),
+         f"{remote_direct['score']:g}/20, {remote_direct['ref_calls']} reference calls, "
+         f"{remote_direct['handle_seconds']:.2f} s answering them"),
+        ("lockstep cost per reference call (process boundary)", f"{lockstep_trip * 1e6:.0f} µs",
+         "(remote isolated - remote in process) / calls"),
+        ("  of which JSON+base64 encode/decode of call and reply", f"{codec * 1e6:.0f} µs",
+         "wire.encode/decode, both directions; the rest is the pipe and waking the other process"),
+    ]  # fmt: skip
+    print_rows(rows)
+    passed = total_ratio <= TARGET_ISOLATION
+    figures["targets"].append(
+        ("4. grade isolated / in process", f"{total_ratio:.2f} x", f"<= {TARGET_ISOLATION:g} x", passed)
+    )
+    print(f"  target: isolated <= {TARGET_ISOLATION:g} x in process: {total_ratio:.2f} x  {verdict(passed)}")
+
+
+# -- optional: where the time of one in-process grading goes ------------------
+
+
+PROFILED = (  # (label, file name, function): cumulative time of these in one grading
+    ("student side: harness.op_experiment (the recorded runs)", "harness.py", "op_experiment"),
+    ("  Experiment.drive: the student's loops (the wrapper inside)", "experiments.py", "drive"),
+    ("  sim.recording's mj_step wrapper", "sim.py", "mj_step"),
+    ("grader side: sim.replay", "sim.py", "replay"),
+    ("sim.torque_fault (recording and replay)", "sim.py", "torque_fault"),
+    ("sim.Recorder.sample (recording and replay)", "sim.py", "sample"),
+    ("mujoco.mj_step itself", "~", "<built-in method mujoco._functions.mj_step>"),
+    ("numpy cross (in the reference controllers)", "numeric.py", "cross"),
+    ("numpy pinv (in the reference controllers)", "_linalg.py", "pinv"),
+    ("Experiment.measure (all kinds)", "experiments.py", "measure"),
+)
+
+
+def profile_grade(loaded: submission.Submission, top: int = 15) -> None:
+    print_section("Profile: grade.grade(isolated=False) under cProfile")
+    profiler = cProfile.Profile()
+    profiler.runcall(grade.grade, loaded, isolated=False)
+    stats = pstats.Stats(profiler)
+    total = stats.total_tt
+    print(f"  {total:.2f} s under the profiler (it slows Python code more than C: shares are indicative)")
+    for label, filename, function in PROFILED:
+        cumulative = sum(
+            entry[3]
+            for (file, _, name), entry in stats.stats.items()
+            if Path(file).name == filename and name == function
+        )
+        print(f"  {label:<66} {cumulative:6.2f} s {100 * cumulative / total:5.1f} %")
+    print("  own time, top functions:")
+    entries = sorted(stats.stats.items(), key=lambda item: item[1][2], reverse=True)[:top]
+    for (filename, line, function), (_, calls, own, cumulative, _) in entries:
+        where = f"{Path(filename).name}:{line} {function}"
+        print(f"  {own:7.2f} s {100 * own / total:5.1f} %  cum {cumulative:6.2f} s  {calls:>8} calls  {where}")
+
+
+# -- main ----------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--only", default="1,2,3,4", help="sections to run, e.g. 3,4")
+    parser.add_argument("--class-size", type=int, default=CLASS_SIZE)
+    parser.add_argument("--subset", type=int, default=JOBS_SUBSET, help="submissions regraded with jobs=1 and 2")
+    parser.add_argument("--full", action="store_true", help="regrade the whole class with jobs=1 and 2")
+    parser.add_argument("--profile", action="store_true", help="also profile one in-process grading")
+    parser.add_argument("--keep", action="store_true", help="keep the temporary courses")
+    args = parser.parse_args(argv)
+    sections = {int(part) for part in args.only.split(",") if part.strip()}
+
+    started = time.perf_counter()
+    print(f"ForceLab grading benchmark: MuJoCo {mujoco.__version__}, {os.cpu_count()} cores, load {os.getloadavg()}")
+    work = Path(tempfile.mkdtemp(prefix="forcelab-bench-"))
+    figures: dict = {"targets": []}
+    try:
+        notebooks = write_reference_submission(work / "reference_submission")
+        loaded = submission.load(notebooks)
+        if 1 in sections:
+            section_one(work, notebooks, figures)
+        if 2 in sections:
+            subset = args.class_size if args.full else min(args.subset, args.class_size)
+            section_two(work, notebooks, args.class_size, subset, figures)
+        if 3 in sections:
+            section_three(work, loaded, figures)
+        if 4 in sections:
+            section_four(loaded, figures)
+        if args.profile:
+            profile_grade(loaded)
+    finally:
+        if args.keep:
+            print(f"\n(temporary courses kept in {work})")
+        else:
+            shutil.rmtree(work, ignore_errors=True)
+
+    print_section("Targets")
+    for name, measured, target, passed in figures["targets"]:
+        mark = "-" if passed is None else verdict(passed)
+        print(f"  {name:<60} {measured:>28}  {target:>8}  {mark}")
+    print(f"\nwhole benchmark: {time.perf_counter() - started:.0f} s; load average now {os.getloadavg()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
