@@ -310,7 +310,8 @@ def make_remote_force_controller(harness: Harness):
         def _call(self, method, *args):
             recorder = harness.recorder
             rows = recorder.rows if recorder is not None else []
-            pending = np.array([row[7] for row in rows[self._sent :]]).reshape(-1, self.model.nu)
+            stepped = recorder.requested[self._sent : len(rows)] if recorder is not None else []
+            pending = np.array(stepped).reshape(-1, self.model.nu)
             object.__setattr__(self, "_sent", len(rows))
             result = harness.channel.call_grader(
                 {"target": "ForceController", "method": method, "args": list(args), "pending_ctrl": pending}
@@ -329,7 +330,8 @@ def make_remote_force_controller(harness: Harness):
         def get_measured_force(self):
             ahead = self.__dict__.get("_ahead")
             rows = harness.recorder.rows if harness.recorder is not None else []
-            if ahead is not None and len(rows) == ahead[0] == self._sent + 1 and np.array_equal(rows[-1][7], ahead[1]):
+            last = harness.recorder.requested[len(rows) - 1] if rows else None
+            if ahead is not None and len(rows) == ahead[0] == self._sent + 1 and np.array_equal(last, ahead[1]):
                 return ahead[2].copy()  # that step stays pending: the grader's mirror already took it
             return np.array(self._call("get_measured_force"), dtype=float)
 

@@ -105,14 +105,24 @@ class TorqueLimitFault(RuntimeError):
     """
 
 
-def torque_fault(model: mujoco.MjModel, ctrl_requested: np.ndarray, time: float) -> str | None:
-    """Why ``ctrl_requested`` (nu,) [N·m] breaks the safety rule, or None."""
-    ctrl_requested = np.asarray(ctrl_requested, dtype=float)
-    for joint, (value, (lo, hi)) in enumerate(zip(ctrl_requested, model.actuator_ctrlrange)):
+def torque_bounds(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(nu,) lowest and highest allowed commands [N·m] (±inf for an actuator without ctrlrange), tolerance included."""
+    limited = model.actuator_ctrllimited.astype(bool)
+    lo, hi = model.actuator_ctrlrange.T
+    return (np.where(limited, lo - TORQUE_TOLERANCE, -np.inf), np.where(limited, hi + TORQUE_TOLERANCE, np.inf))
+
+
+def torque_fault(model: mujoco.MjModel, ctrl_requested: np.ndarray, time: float, bounds=None) -> str | None:
+    """Why ``ctrl_requested`` (nu,) [N·m] breaks the safety rule, or None (``bounds``: from :func:`torque_bounds`)."""
+    lower, upper = bounds if bounds is not None else torque_bounds(model)
+    if np.all(ctrl_requested >= lower) and np.all(ctrl_requested <= upper):  # NaN fails both
+        return None
+    for joint, value in enumerate(np.asarray(ctrl_requested, dtype=float)):
         name = model.actuator(joint).name
         if not np.isfinite(value):
             return f"at t = {time:.3f} s {name} was commanded {value} N·m (NaN or inf)"
-        if model.actuator_ctrllimited[joint] and not lo - TORQUE_TOLERANCE <= value <= hi + TORQUE_TOLERANCE:
+        if not lower[joint] <= value <= upper[joint]:
+            lo, hi = model.actuator_ctrlrange[joint]
             return f"at t = {time:.3f} s {name} was commanded {value:.4g} N·m, outside its range [{lo:g}, {hi:g}] N·m"
     return None
 
@@ -126,14 +136,21 @@ class Recorder:
         self.rows: list[tuple] = []
         self.requested: list[np.ndarray] = []  # every torque command, the faulting one included
         self.fault: str | None = None
-        lo, hi = model.actuator_ctrlrange.T
+        self.bounds = torque_bounds(model)
         self._limited = model.actuator_ctrllimited.astype(bool)
-        self._lo, self._hi = lo, hi
+
+    def check(self, ctrl_requested: np.ndarray) -> str | None:
+        """Record the command; the safety rule's reason to stop before stepping with it, or None."""
+        self.requested.append(ctrl_requested)
+        self.fault = torque_fault(self.model, ctrl_requested, self.data.time, self.bounds)
+        return self.fault
 
     def sample(self, ctrl_requested: np.ndarray) -> None:
         data = self.data
-        force, count = scene.tip_contact_force(self.model, data)
-        applied = np.where(self._limited, np.clip(ctrl_requested, self._lo, self._hi), ctrl_requested)
+        if data.ncon:
+            force, count = scene.tip_contact_force(self.model, data)
+        else:
+            force, count = np.zeros(3), 0
         self.rows.append(
             (
                 data.time,
@@ -142,7 +159,6 @@ class Recorder:
                 data.xquat[self.ee].copy(),
                 force,
                 count,
-                applied,
                 ctrl_requested,
             )
         )
@@ -161,8 +177,10 @@ class Recorder:
                 np.zeros((0, nu)),
                 np.zeros((0, nu)),
             )
-        columns = list(zip(*self.rows))
-        return Trace(*(np.array(column) for column in columns))
+        time, qpos, tip_pos, tip_quat, force, count, requested = (np.array(column) for column in zip(*self.rows))
+        lo, hi = self.model.actuator_ctrlrange.T
+        applied = np.where(self._limited, np.clip(requested, lo, hi), requested)  # MuJoCo clamps ctrl the same way
+        return Trace(time, qpos, tip_pos, tip_quat, force, count, applied, requested)
 
 
 @contextlib.contextmanager
@@ -183,10 +201,8 @@ def recording(model: mujoco.MjModel, data: mujoco.MjData, recorder: Recorder, ma
             if max_steps is not None and len(recorder.rows) >= max_steps:
                 raise StepLimitExceeded(f"more than {max_steps} simulation steps")
             requested = np.array(d.ctrl, dtype=float)
-            recorder.requested.append(requested)
-            fault = torque_fault(model, requested, d.time)
+            fault = recorder.check(requested)
             if fault:
-                recorder.fault = fault
                 raise TorqueLimitFault(fault)
             _MJ_STEP(model, d)
             recorder.sample(requested)
@@ -244,9 +260,7 @@ def replay(episode: Episode | None, ctrl_requested: np.ndarray) -> Run:
     recorder = Recorder(model, data)
     requested = np.asarray(ctrl_requested, dtype=float).reshape(-1, model.nu)
     for row in requested:
-        fault = torque_fault(model, row, data.time)
-        if fault:
-            recorder.fault = fault
+        if recorder.check(row):
             break
         data.ctrl[:] = row
         _MJ_STEP(model, data)

@@ -161,7 +161,7 @@ def cmd_example_class(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     # nbgrader calls `alembic`: make this Python's bin directory visible to it
     os.environ["PATH"] = str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
-    from grader import course
+    from grader import layout  # not grader.course: `forcelab grade` need not load nbgrader (~3 s)
 
     parser = argparse.ArgumentParser(
         prog="forcelab",
@@ -182,8 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     grade_parser.set_defaults(run=cmd_grade)
 
     def course_args(sub):
-        sub.add_argument("--course", default=str(course.COURSE_ROOT), help="the nbgrader course directory")
-        sub.add_argument("--assignment", default=course.ASSIGNMENT)
+        sub.add_argument("--course", default=str(layout.COURSE_ROOT), help="the nbgrader course directory")
+        sub.add_argument("--assignment", default=layout.ASSIGNMENT)
 
     auto = commands.add_parser("autograde", help="grade a whole class (parallel, resumable)")
     course_args(auto)

@@ -34,14 +34,9 @@ import sqlalchemy.exc
 
 from forcelab import export
 from grader import records
+from grader.layout import ASSIGNMENT, CONFIG_FILE, COURSE_ROOT, REPO_ROOT, SOLUTIONS  # noqa: F401 (re-exported)
 from grader.nbgrader_plugin import records_dir
 from grader.rubric import CRITERIA
-
-REPO_ROOT = Path(__file__).resolve().parent.parent
-COURSE_ROOT = REPO_ROOT / "notebooks"
-SOLUTIONS = REPO_ROOT / "solutions"
-ASSIGNMENT = "lab07"
-CONFIG_FILE = "nbgrader_config.py"
 
 
 class CourseError(RuntimeError):
