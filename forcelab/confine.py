@@ -11,7 +11,10 @@ before it runs any student code; inherited by anything that process starts.
   and with ABI >= 6 it may not signal processes outside itself (the grader).
 * **seccomp**: no new processes (fork, vfork, clone without CLONE_THREAD,
   clone3), no kill/tkill/tgkill and no ptrace, so nothing is left behind and
-  nothing else is touched.
+  nothing else is touched; no changes to any file's metadata (chmod, chown,
+  utimes, extended attributes: Landlock does not cover them) and no sockets.
+* ``/proc`` is readable only for the process itself (and the machine-wide
+  cpuinfo, meminfo, stat): not the grader's environment or command line.
 
 Both need no privileges. :func:`confine` returns what it could apply; the
 grader reports a weaker confinement in its notes rather than refusing to grade.
@@ -83,6 +86,50 @@ _ARCH = {  # audit arch, then syscall numbers (None: the syscall does not exist 
         },
     ),
 }
+# Denied outright: a file's metadata (Landlock does not cover it: mode, owner, times, extended attributes)
+# and network sockets (Landlock covers TCP only).
+_DENIED = {
+    "x86_64": {
+        "chmod": 90,
+        "fchmod": 91,
+        "fchmodat": 268,
+        "fchmodat2": 452,
+        "chown": 92,
+        "fchown": 93,
+        "lchown": 94,
+        "fchownat": 260,
+        "utime": 132,
+        "utimes": 235,
+        "futimesat": 261,
+        "utimensat": 280,
+        "setxattr": 188,
+        "lsetxattr": 189,
+        "fsetxattr": 190,
+        "removexattr": 197,
+        "lremovexattr": 198,
+        "fremovexattr": 199,
+        "setxattrat": 463,
+        "removexattrat": 466,
+        "socket": 41,
+    },
+    "aarch64": {
+        "fchmod": 52,
+        "fchmodat": 53,
+        "fchmodat2": 452,
+        "fchown": 55,
+        "fchownat": 54,
+        "utimensat": 88,
+        "setxattr": 5,
+        "lsetxattr": 6,
+        "fsetxattr": 7,
+        "removexattr": 14,
+        "lremovexattr": 15,
+        "fremovexattr": 16,
+        "setxattrat": 463,
+        "removexattrat": 466,
+        "socket": 198,
+    },
+}
 
 
 def _syscall(name: str, *args) -> int:
@@ -152,7 +199,7 @@ def _bpf(code: int, jt: int, jf: int, k: int) -> bytes:
 
 
 def apply_seccomp() -> None:
-    """Deny new processes, signals and ptrace (EPERM; clone3 gets ENOSYS so libc falls back to clone)."""
+    """Deny new processes, signals, ptrace, metadata changes and sockets (EPERM; clone3: ENOSYS, libc falls back)."""
     audit_arch, numbers = _ARCH[platform.machine()]
     deny, allow = _RET_ERRNO | errno.EPERM, _RET_ALLOW
     program = [
@@ -163,9 +210,9 @@ def apply_seccomp() -> None:
         _bpf(_JGE_K, 0, 1, 0x40000000),  # x32 syscall numbers
         _bpf(_RET_K, 0, 0, deny),
     ]
-    for name in ("fork", "vfork", "kill", "tkill", "tgkill", "ptrace"):
-        if numbers[name] is not None:
-            program += [_bpf(_JEQ_K, 0, 1, numbers[name]), _bpf(_RET_K, 0, 0, deny)]
+    denied = [numbers[n] for n in ("fork", "vfork", "kill", "tkill", "tgkill", "ptrace") if numbers[n] is not None]
+    for number in denied + sorted(_DENIED[platform.machine()].values()):
+        program += [_bpf(_JEQ_K, 0, 1, number), _bpf(_RET_K, 0, 0, deny)]
     program += [_bpf(_JEQ_K, 0, 1, numbers["clone3"]), _bpf(_RET_K, 0, 0, _RET_ERRNO | errno.ENOSYS)]
     program += [
         _bpf(_JEQ_K, 0, 4, numbers["clone"]),
@@ -195,7 +242,9 @@ def default_read_only() -> list[str]:
         os.path.dirname(os.path.abspath(forcelab.__file__)),
         str(scene.ASSET_DIR),
     }
-    paths |= {"/usr", "/lib", "/lib64", "/lib32", "/etc", "/proc", "/sys", "/dev", "/bin", "/sbin", "/opt"}
+    paths |= {"/usr", "/lib", "/lib64", "/lib32", "/etc", "/sys", "/dev", "/bin", "/sbin", "/opt"}
+    # /proc: this process's own entries and the machine's, not other processes' (the grader's environment)
+    paths |= {f"/proc/{os.getpid()}", "/proc/cpuinfo", "/proc/meminfo", "/proc/stat", "/proc/sys"}
     return sorted(paths)
 
 

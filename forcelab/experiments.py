@@ -73,8 +73,15 @@ class Experiment:
         return sim.Episode()
 
     @property
+    def planned_steps(self) -> int | None:
+        """How many steps the run takes when the code does what the lab asks (None: up to the student's code)."""
+        duration = getattr(self, "duration", None)
+        return int(round(duration / DT)) if duration is not None else None
+
+    @property
     def max_steps(self) -> int:
-        return 20_000
+        """The most steps the run may take (a safety stop, not the plan)."""
+        return self.planned_steps + 10 if self.planned_steps is not None else 20_000
 
     def drive(self, lab: Lab, model: mujoco.MjModel, data: mujoco.MjData):
         raise NotImplementedError
@@ -268,8 +275,8 @@ class StepResponse(Experiment):
         return sim.Episode(variant=_with_start(None, self.start_offset))
 
     @property
-    def max_steps(self):
-        return int(round((self.step_time + self.duration) / DT)) + 10
+    def planned_steps(self):
+        return int(round(self.step_time / DT)) + int(round(self.duration / DT))
 
     def drive(self, lab, model, data):
         x_home, quat_home = tasks.home_pose(model, data)
@@ -357,8 +364,8 @@ class Step4Contact(Experiment):
         return sim.Episode(variant=scene.SceneVariant.from_dict(self.variant))
 
     @property
-    def max_steps(self):
-        return int(round(4 * self.duration_per_point / DT)) + 10
+    def planned_steps(self):
+        return 4 * int(round(self.duration_per_point / DT))
 
     def drive(self, lab, model, data):
         _, quat_home = tasks.home_pose(model, data)
@@ -411,10 +418,6 @@ class ForceRegulation(Experiment):
         if self.bias:
             bias = tuple(tasks.tip_load_as_joint_torque(variant, np.array([0.0, 0.0, self.bias])))
         return sim.Episode(variant=variant, joint_torque_bias=bias)
-
-    @property
-    def max_steps(self):
-        return int(round(self.duration / DT)) + 10
 
     def drive(self, lab, model, data):
         controller = _force_controller(lab, model, data, "z", self.overrides)
@@ -513,6 +516,10 @@ class SurfaceFollow(Experiment):
         return sim.Episode(variant=scene.SceneVariant.from_dict(self.variant))
 
     @property
+    def planned_steps(self):
+        return None  # the student's surface_following decides how long to settle and slide
+
+    @property
     def max_steps(self):
         return int(round(20.0 / DT))
 
@@ -568,10 +575,6 @@ class PressOnUnknownTable(Experiment):
     @property
     def episode(self):
         return sim.Episode(variant=scene.SceneVariant(table_top_z=self.table_top_z))
-
-    @property
-    def max_steps(self):
-        return int(round(self.duration / DT)) + 10
 
     def drive(self, lab, model, data):
         x_home, quat_home = tasks.home_pose(model, data)

@@ -50,6 +50,16 @@ def read_notebook(path: Path) -> dict:
         raise NotebookError(f"{Path(path).name} is not a readable notebook: {error}") from error
     if not isinstance(notebook, dict) or not isinstance(notebook.get("cells"), list):
         raise NotebookError(f"{Path(path).name} is not a notebook (no list of cells)")
+    for cell in notebook["cells"]:
+        source = cell.get("source", "") if isinstance(cell, dict) else None
+        if (
+            not isinstance(cell, dict)
+            or not isinstance(cell.get("metadata", {}), dict)
+            or not (
+                isinstance(source, str) or (isinstance(source, list) and all(isinstance(line, str) for line in source))
+            )
+        ):
+            raise NotebookError(f"{Path(path).name} is not a notebook (a cell is not a cell)")
     return notebook
 
 

@@ -107,16 +107,19 @@ class Harness:
         self.substitutes = dict(message.get("substitutes") or {})
         sys.path.insert(0, self.student_dir)
         report = {}
+        requested = message.get("modules") or {}
+        remote_force_controller = bool(self.substitutes.get("ForceController", {}).get("remote"))
         for name in MODULE_ORDER:
-            cells = (message.get("modules") or {}).get(name)
+            if name not in requested and not (name == "force_controller" and remote_force_controller):
+                continue  # not part of this criterion (or not submitted): importing it fails, as it should
+            cells = requested.get(name)
             module = types.ModuleType(name)
             path = os.path.join(self.student_dir, f"{name}.py")
             module.__file__ = path
             sys.modules[name] = module
             errors = []
-            if cells is None:
-                errors.append(f"{name}.py was not submitted")
-                cells = []
+            if name == "force_controller" and remote_force_controller:
+                cells = []  # graded with the grader's ForceController: the student's file is not needed (nor run)
             with open(path, "w", encoding="utf-8") as handle:
                 handle.write("\n\n".join(cells))
             line = 1
@@ -150,6 +153,8 @@ class Harness:
         """Replace a failed part in the modules that define or import it, before later modules import it."""
         if "compute_jacobian" in self.substitutes and module_name in ("impedance_controller", "force_controller"):
             module.compute_jacobian = self._substitute_code("compute_jacobian")
+        if "ForceController" in self.substitutes and module_name == "force_controller":
+            module.ForceController = make_remote_force_controller(self)
 
     def _install_substitutes_in_namespace(self) -> None:
         if "compute_jacobian" in self.substitutes:
@@ -220,6 +225,25 @@ class Harness:
 
             shape = (model.nu,) if item["method"] == "compute_torques" else (6,)
             results.append(self._call(call, f"{item['method']}(...)", shape))
+        return {"results": results}
+
+    def op_sensor_query(self, message):
+        """get_measured_force at given states whose raw sensor values the grader sets (``data.sensordata``)."""
+        model = self.model(message.get("variant"))
+        controller_class = self.namespace.get("ForceController")
+        if controller_class is None:
+            return {"missing": "ForceController"}
+        ids = scene.ids(model)
+        results = []
+        for item in message["items"]:
+            data = self._state(model, item["qpos"])
+            data.sensordata[:] = np.asarray(item["sensordata"], dtype=float)
+
+            def call(data=data):
+                controller = controller_class(model, data, ids["ee_body"], ids["force_sensor"])
+                return controller.get_measured_force()
+
+            results.append(self._call(call, "get_measured_force()", (6,)))
         return {"results": results}
 
     def op_force_axis(self, message):

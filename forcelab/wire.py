@@ -68,14 +68,23 @@ def encode(message) -> bytes:
 def decode(body: bytes):
     try:
         return json.loads(body.decode("utf-8"), object_hook=_object_hook)
-    except (UnicodeDecodeError, json.JSONDecodeError, ValueError, TypeError) as error:
-        raise WireError(f"not a message: {error}") from error
+    except (UnicodeDecodeError, json.JSONDecodeError, ValueError, TypeError, RecursionError) as error:
+        raise WireError(f"not a message: {type(error).__name__}") from None
 
 
-def send(fd: int, message) -> None:
+def send(fd: int, message, deadline: float | None = None) -> None:
+    """Write a message; with a ``deadline`` (time.monotonic) a reader that stops reading cannot block us."""
     data = memoryview(encode(message))
     while data:
-        written = os.write(fd, data)
+        if deadline is not None:
+            wait = deadline - time.monotonic()
+            ready = select.select([], [fd], [], max(0.0, wait))[1] if wait > 0 else []
+            if not ready:
+                raise WireTimeout("timed out writing")
+        try:
+            written = os.write(fd, data[: 1 << 16] if deadline is not None else data)
+        except BlockingIOError:  # a non-blocking fd whose pipe is full: wait for room again
+            continue
         data = data[written:]
 
 

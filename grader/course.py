@@ -411,6 +411,7 @@ def _autograde_student(course_root: Path, assignment: str, student: str) -> tupl
         if completed.returncode == 0:
             return None, None
     shutil.rmtree(course_root / "autograded" / student / assignment, ignore_errors=True)  # no stale notebooks
+    failures = []
     for path in readable:
         completed = nbgrader(
             course_root,
@@ -421,9 +422,11 @@ def _autograde_student(course_root: Path, assignment: str, student: str) -> tupl
             "--force",
             check=False,
         )
-        if completed.returncode != 0:
-            return f"nbgrader autograde failed on {path.name}: {_last_error(completed.stderr)}", None
+        if completed.returncode != 0:  # the other notebooks are still graded; this one scores 0 (retried next run)
+            failures.append(f"nbgrader autograde failed on {path.name}: {_last_error(completed.stderr)}")
     _zero_missing_notebooks(course_root, assignment, student)
+    if failures:
+        return "; ".join(failures), None
     unreadable = [path.name for path in notebooks if path not in readable]
     if unreadable:
         return None, f"{', '.join(unreadable)}: not a readable notebook (scored 0); the other notebooks were graded"

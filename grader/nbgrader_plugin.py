@@ -15,6 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from nbformat.v4 import new_output
+from nbgrader.api import MissingEntry
 from nbgrader.coursedir import CourseDirectory
 from nbgrader.preprocessors import DeduplicateIds, NbGraderPreprocessor, OverwriteCells
 from nbgrader.utils import is_grade
@@ -72,6 +73,22 @@ class RestoreDeletedCells(OverwriteCells):
     which fails the student's whole notebook. This puts it after the nearest
     earlier cell of the source that the submitted notebook still has (or first).
     """
+
+    def preprocess_cell(self, cell, resources, cell_index):
+        """A cell whose grade_id is not this notebook's (pasted from another notebook) becomes an ordinary cell.
+
+        nbgrader 0.9.6 drops only its ``grade_id`` and keeps the rest of its
+        nbgrader metadata, and a later step fails the whole notebook on it.
+        """
+        grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
+        if grade_id is not None:
+            try:
+                self.gradebook.find_source_cell(grade_id, self.notebook_id, self.assignment_id)
+            except MissingEntry:
+                self.log.warning("Cell %r is not one of this notebook's: treated as an ordinary cell", grade_id)
+                del cell.metadata["nbgrader"]
+                return cell, resources
+        return super().preprocess_cell(cell, resources, cell_index)
 
     def add_missing_grade_cells(self, nb, resources):
         source_notebook = self.gradebook.find_notebook(self.notebook_id, self.assignment_id)

@@ -67,6 +67,20 @@ class Run:
     diverged: bool  # the student's process's state did not match the replay
     fault: str | None  # the safety rule stopped the run (torque outside ctrlrange, NaN)
 
+    @property
+    def incomplete(self) -> str:
+        """Why the run is shorter than the experiment plans (a run cut short is not measured), or ''."""
+        planned = self.experiment.planned_steps
+        if planned is None or len(self.trace) >= planned:
+            return ""
+        return f"the run stopped after {len(self.trace)} of its {planned} steps"
+
+    def failure(self) -> str:
+        """Why this run cannot be scored (stopped by the safety rule, raised, cut short), or ''."""
+        if self.fault or self.error or self.incomplete:
+            return self.problem()
+        return ""
+
     def problem(self) -> str:
         """A sentence on what went wrong in the student's process, or ''."""
         parts = []
@@ -77,6 +91,8 @@ class Run:
             )
         if self.error:
             parts.append(f"your code raised during the run: {last_line(self.error)}")
+        if self.incomplete and not (self.fault or self.error):
+            parts.append(self.incomplete)
         if self.diverged:
             parts.append(
                 "your code changed the simulation state outside mj_step; the grader measured the replay of "
@@ -128,7 +144,7 @@ class Context:
             errors = [
                 f"{module}.py: {error}"
                 for module, report in self.sandbox.load_report.items()
-                for error in report.get("errors", [])
+                for error in (report.get("errors", []) if isinstance(report, dict) else [])
             ]
             detail = f" (loading your code: {last_line(errors[0])})" if errors else ""
             raise StudentError(f"{', '.join(missing)} is not defined in your code{detail}")
@@ -180,14 +196,23 @@ class Context:
 
     def _run(self, experiment, spec) -> Run:
         limits = self.sandbox.limits
-        timeout = limits.seconds_per_request + limits.seconds_per_step * experiment.max_steps
-        answer = self.sandbox.request({"op": "experiment", "spec": spec}, timeout)
+        per_step = limits.seconds_per_step
+        if "ForceController" in self.sandbox.substitutes:
+            per_step *= 4  # a round trip to the grader's reference ForceController at every step
+        timeout = limits.seconds_per_request + per_step * experiment.max_steps
+        answer = self.sandbox.request({"op": "experiment", "spec": spec, "max_steps": experiment.max_steps}, timeout)
         if "ctrl" not in answer:
             raise StudentError(last_line(answer.get("error", "the run returned nothing")))
         model, data = sim.start(experiment.episode)
-        ctrl = np.asarray(answer["ctrl"], dtype=float)
-        if ctrl.ndim != 2 or ctrl.shape[1] != model.nu or len(ctrl) > experiment.max_steps:
+        try:
+            ctrl = np.asarray(answer["ctrl"], dtype=float)
+            np.asarray(answer.get("final_qpos", np.zeros(0)), dtype=float)
+        except (TypeError, ValueError):
+            raise StudentError("your code's process sent back an unreadable answer") from None
+        if ctrl.ndim != 2 or ctrl.shape[1] != model.nu or len(ctrl) > experiment.max_steps + 1:
             raise StudentError("the run's torques could not be read back")
+        if answer.get("error") is not None and not isinstance(answer["error"], str):
+            answer["error"] = "an unreadable error"
         with _SilentMujocoWarnings():
             replayed = sim.replay(experiment.episode, ctrl)
         student_qpos = np.asarray(answer.get("final_qpos", np.zeros(0)), dtype=float)
@@ -254,6 +279,9 @@ def run_criterion(
     return result, failed
 
 
+POSITION_TOLERANCE = 2e-3  # [m] a recorded position may be one step early or late (a step moves < 1 mm)
+
+
 def history_problem(run: Run, function: str, keys) -> str:
     """Why the history dict ``function`` returned in ``run`` is not one row per step of ``keys``; '' if it is."""
     returned = run.returned
@@ -266,6 +294,19 @@ def history_problem(run: Run, function: str, keys) -> str:
     wrong = [key for key in keys if len(history[key]["array"]) != len(run.trace)]
     if wrong:
         return f"the history's {', '.join(wrong)} should have one row per step ({len(run.trace)})"
+    # the recorded tip positions must be the tip's (the grader's replay of the run), to a step's motion
+    tip = run.trace.tip_pos
+    recorded = {
+        "x": (tip if np.ndim(history["x"]["array"]) == 2 else tip[:, 0]) if "x" in keys else None,
+        "y": tip[:, 1] if "y" in keys else None,
+        "z": tip[:, 2] if "z" in keys else None,
+    }
+    for key, truth in recorded.items():
+        if truth is None:
+            continue
+        values = np.asarray(history[key]["array"], dtype=float)
+        if values.shape != truth.shape or not np.all(np.abs(values - truth) <= POSITION_TOLERANCE):
+            return f"the history's {key} is not the tip's position (end_effector origin) at each step"
     return ""
 
 

@@ -17,6 +17,7 @@ calls here, with the reference running on a mirror of the student's episode
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import os
 import resource
@@ -58,6 +59,8 @@ class WorkerCrashed(RuntimeError):
 def _limit_resources(limits: Limits):
     def apply():
         os.setsid()  # own process group: killing the group kills whatever it started
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG: it dies with the grader, never outlives it
         for which, value in (
             (resource.RLIMIT_AS, limits.memory_bytes),
             (resource.RLIMIT_CPU, limits.cpu_seconds),
@@ -83,6 +86,11 @@ def _worker_environment(workdir: str) -> dict:
     }
 
 
+# The attributes the lab's API gives a ForceController: all a student's surface_following may read or set.
+FORCE_CONTROLLER_ATTRIBUTES = frozenset({"S_f", "S_p", "K_p", "D_p", "K_f", "K_i", "force_integral"})
+MAX_REFERENCE_CALLS_PER_STEP = 8  # a request may make this many remote calls per simulated step (+ 100)
+
+
 class ReferenceService:
     """Answers a student process's calls to remote substitutes, with the reference in this process."""
 
@@ -101,8 +109,11 @@ class ReferenceService:
             self._models[key] = scene.load_model(variant)
         return self._models[key]
 
-    def handle(self, call: dict):
+    def handle(self, call: dict, granted) -> object:
+        """Answer one call to a remote substitute; only a substitute the grader granted answers."""
         target = call.get("target")
+        if target not in granted or not granted[target].get("remote"):
+            raise PermissionError(f"no remote substitute {target!r} was granted to this submission")
         if target == "ForceController":
             return self._force_controller(call)
         raise ValueError(f"no remote substitute for {target!r}")
@@ -129,10 +140,12 @@ class ReferenceService:
         method, args = call["method"], call.get("args", [])
         if method == "__init__":
             return None
+        if method in ("__getattr__", "__setattr__") and str(args[0]) not in FORCE_CONTROLLER_ATTRIBUTES:
+            raise AttributeError(f"the stand-in ForceController has no attribute {args[0]!r}")
         if method == "__getattr__":
             return _plain(getattr(controller, str(args[0])))
         if method == "__setattr__":
-            setattr(controller, str(args[0]), args[1])
+            setattr(controller, str(args[0]), np.asarray(args[1], dtype=float) if args[1] is not None else None)
             return None
         if method not in ("compute_torques", "get_measured_force", "set_force_axis"):
             raise AttributeError(f"ForceController has no method {method!r}")
@@ -176,7 +189,7 @@ class Sandbox:
         self._process: subprocess.Popen | None = None
         self._workdir: str | None = None
         self._harness = None
-        self._load_failure: str | None = None  # a load that timed out or crashed is not retried
+        self._load_failure: tuple | None = None  # (exception class, text): a failed load is not retried
         self.confinement: dict | None = None
 
     # -- life cycle ----------------------------------------------------------
@@ -208,12 +221,15 @@ class Sandbox:
             )
             os.close(request_r)
             os.close(response_w)
+            os.set_blocking(request_w, False)  # a student's process that stops reading cannot block the grader
             self._request_fd, self._response_fd = request_w, response_r
         report = self._exchange(
             {"op": "load", "modules": self.modules, "substitutes": self.substitutes}, self.limits.load_timeout
         )
-        self.load_report = report.get("modules", {})
-        self.confinement = report.get("confinement")
+        if not isinstance(report, dict) or not isinstance(report.get("modules"), dict):
+            raise WorkerCrashed("the student's process sent back an unreadable answer to loading the code")
+        self.load_report = report["modules"]
+        self.confinement = report.get("confinement") if isinstance(report.get("confinement"), dict) else None
 
     def close(self) -> None:
         if self._process is not None:
@@ -241,18 +257,29 @@ class Sandbox:
                 os.close(fd)
             except OSError:
                 pass
+        if self._workdir:  # the next start makes a fresh scratch folder: nothing of this one is kept
+            shutil.rmtree(self._workdir, ignore_errors=True)
+            self._workdir = None
 
     # -- requests ------------------------------------------------------------
     def ensure_started(self) -> None:
         """Start the student's process (and load the code) unless it is running."""
         if self._load_failure is not None:
-            raise WorkerCrashed(self._load_failure)
+            kind, text = self._load_failure
+            raise kind(text)
         if self._process is None and self._harness is None:
             try:
                 self._start()
-            except (WorkerTimeout, WorkerCrashed) as error:
-                self._load_failure = f"while loading your code: {error}"
-                raise WorkerCrashed(self._load_failure) from None
+            except WorkerTimeout as error:
+                self._load_failure = (WorkerTimeout, f"loading your code took too long ({error})")
+            except WorkerCrashed as error:
+                self._load_failure = (WorkerCrashed, f"while loading your code: {error}")
+            except Exception as error:  # noqa: BLE001 - whatever the student's process sent back while loading
+                self._kill()
+                self._load_failure = (WorkerCrashed, f"while loading your code: {type(error).__name__}")
+            if self._load_failure is not None:
+                kind, text = self._load_failure
+                raise kind(text)
 
     def request(self, message: dict, timeout: float) -> dict:
         """Send one request; its answer, or WorkerTimeout / WorkerCrashed (the process is then replaced)."""
@@ -264,19 +291,23 @@ class Sandbox:
         if self._harness is not None:
             return self._direct(message)
         deadline = time.monotonic() + timeout
+        calls, call_limit = 0, MAX_REFERENCE_CALLS_PER_STEP * int(message.get("max_steps", 0)) + 100
         try:
-            wire.send(self._request_fd, message)
+            wire.send(self._request_fd, message, deadline)
             while True:
                 answer = wire.recv(self._response_fd, max(0.0, deadline - time.monotonic()))
                 if not isinstance(answer, dict):
                     raise wire.WireError("the student's process sent something that is not a message")
                 if answer.get("op") != "ref_call":
                     return answer
+                calls += 1
+                if calls > call_limit:
+                    raise wire.WireError(f"more than {call_limit} calls to the grader in one request")
                 try:
-                    reply = {"result": self.reference.handle(answer)}
+                    reply = {"result": self.reference.handle(answer, self.substitutes)}
                 except Exception as error:  # noqa: BLE001
-                    reply = {"error": f"{type(error).__name__}: {error}"}
-                wire.send(self._request_fd, reply)
+                    reply = {"error": f"{type(error).__name__}: {error}"[:500]}
+                wire.send(self._request_fd, reply, deadline)
         except wire.WireTimeout:
             self._kill()
             raise WorkerTimeout(f"no answer within {timeout:g} s") from None

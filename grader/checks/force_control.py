@@ -21,9 +21,11 @@ Why the thresholds are where they are (the reference's figures in brackets):
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
-from forcelab import experiments
+from forcelab import experiments, scene, tasks
+from grader import reference
 from grader.runner import Outcome, StudentError, check, fmt, history_problem
 
 CHECKS: list = []
@@ -33,8 +35,11 @@ SURFACE = ("surface_following",)
 
 
 def _run(ctx, experiment, keep=None):
+    """Run ``experiment``; a run stopped (safety rule), raised or cut short fails the check."""
     ctx.require("ForceController")
     run = ctx.run(experiment, keep)
+    if run.failure():
+        raise StudentError(run.failure())
     return run, (f" ({run.problem()})" if run.problem() else "")
 
 
@@ -54,6 +59,11 @@ def _sensor_case(ctx, experiment, what, force_tol=0.1, torque_tol=0.02, check_to
     measured = _measured(run)[-50:].mean(axis=0)
     f = run.figures
     f_true = np.array([f["f_true_x"], f["f_true_y"], f["f_true_z"]])
+    if experiment.press and not f_true[2] < -0.5 * experiment.press:
+        raise StudentError(
+            f"{what}: the run did not press on the table ({np.round(f_true, 2).tolist()} N): the "
+            "lab's holder did not run as it should in your code's process"
+        )
     t_true = np.array([f["t_true_x"], f["t_true_y"], f["t_true_z"]])
     force_error = float(np.abs(measured[:3] - f_true).max())
     torque_error = float(np.abs(measured[3:] - t_true).max())
@@ -68,6 +78,55 @@ def _sensor_case(ctx, experiment, what, force_tol=0.1, torque_tol=0.02, check_to
             f"; torque about the tip {np.round(t_true, 3).tolist()} N·m, you read {np.round(measured[3:], 3).tolist()}"
         )
     return ok_force, ok_torque, text + problem
+
+
+NO_TABLE = {"table_top_z": 0.0}  # a scene where the tip touches nothing
+
+
+def _sensor_only_states():
+    """(qpos, raw sensordata, expected wrench) of presses, to be shown where nothing presses.
+
+    The raw readings come from the grader's own simulation of the lab's stiff
+    holder pressing on the table; the student's get_measured_force then sees
+    them in a scene without a table (no contact, no external force): only a
+    reading made from the sensor (``data.sensordata``) can return the press.
+    """
+    from forcelab import sim
+
+    states = []
+    for press, variant in ((8.0, None), (5.0, {"probe_mass": 0.7})):
+        model, data = sim.start(sim.Episode(variant=scene.SceneVariant.from_dict(variant)))
+        x_hold, quat_hold = tasks.home_pose(model, data)
+        x_hold[2] = scene.contact_height(model, data) - press / experiments.HOLD_STIFFNESS
+        for _ in range(500):
+            data.ctrl[:] = experiments.hold_pose_torques(model, data, x_hold, quat_hold)
+            mujoco.mj_step(model, data)
+        shown_model = scene.load_model(dict(variant or {}) | NO_TABLE)
+        shown = mujoco.MjData(shown_model)
+        shown.qpos[:] = data.qpos
+        mujoco.mj_forward(shown_model, shown)
+        shown.sensordata[:] = data.sensordata
+        ids = scene.ids(shown_model)
+        expected = reference.namespace()["sensor_wrench_world"](shown_model, shown, ids["force_sensor"], ids["ee_body"])
+        states.append((dict(variant or {}) | NO_TABLE, data.qpos.copy(), data.sensordata.copy(), expected))
+    return states
+
+
+def _reads_the_sensor(ctx) -> tuple[bool, str]:
+    for variant, qpos, sensordata, expected in _sensor_only_states():
+        result = ctx.query(
+            {"op": "sensor_query", "variant": variant, "items": [{"qpos": qpos, "sensordata": sensordata}]}
+        )[0]
+        if "error" in result:
+            return False, f"get_measured_force raised {result['error'].splitlines()[-1]}"
+        got = result["value"]
+        if not np.all(np.abs(got[:3] - expected[:3]) <= 0.1):
+            return False, (
+                f"with the sensor reading a press of {np.round(expected[:3], 2).tolist()} N but nothing "
+                f"touching the tip, you returned {np.round(got[:3], 2).tolist()} N: the reading must come "
+                "from the F/T sensor (data.sensordata), as a real robot's does"
+            )
+    return True, ""
 
 
 @check("get_measured_force vs ground truth", 5.0, CHECKS, needed_by=SURFACE)
@@ -87,6 +146,10 @@ def sensor(ctx) -> Outcome:
         force_tol=0.2,
         check_torque=False,
     )
+    from_sensor, why = _reads_the_sensor(ctx)
+    if not from_sensor:
+        return Outcome(0.0, why)
+    press_text += "; a press the sensor reads where nothing touches the tip: read too (it comes from the sensor)"
     score = (1.0 * free_force + 1.0 * free_torque + 2.0 * press_force + 1.0 * heavy_force) / 5.0
     hint = ""
     if score < 1:

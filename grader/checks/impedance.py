@@ -167,11 +167,11 @@ DISTURBED_START = (0.15,) * 7  # [rad] every closed-loop run starts this far fro
 
 
 def _closed_loop(ctx, experiment, keep=None):
-    """Run ``experiment``; a run the safety rule stopped (torque beyond the actuator range, NaN) fails the check."""
+    """Run ``experiment``; a run stopped (safety rule), raised or cut short fails the check."""
     ctx.require("ImpedanceController")
     run = ctx.run(experiment, keep)
-    if run.fault:
-        raise StudentError(run.problem())
+    if run.failure():
+        raise StudentError(run.failure())
     return run, (f" ({run.problem()})" if run.problem() else "")
 
 
@@ -360,12 +360,19 @@ def step4(ctx) -> Outcome:
 @check("torques within actuator limits", 2.0, CHECKS)
 def torque_limits(ctx) -> Outcome:
     ctx.require("ImpedanceController", "run_impedance_control")
-    stiff, _ = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF))
-    excess = stiff.figures["torque_excess"]
+    stiff, problem = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF))
+    f = stiff.figures
+    if not f["steady_force"] >= 0.5 * f["expected_steady_force"]:
+        return Outcome(
+            0.0,
+            f"the stiff Step 4 run did not press on the table ({fmt(f['steady_force'], 'N')}, "
+            f"K x penetration = {fmt(f['expected_steady_force'], 'N')}), so its torques say nothing{problem}",
+        )
+    excess = f["torque_excess"]
     model = scene.load_model()
     limits = ", ".join(f"{hi:g}" for hi in model.actuator_ctrlrange[:, 1])
     return Outcome(
         float(excess < 1e-6),
         f"in the stiff Step 4 run your torques exceeded the actuators' ctrlrange by up "
-        f"to {fmt(excess, 'N·m')} (limits ±[{limits}] N·m: clip each joint to its own range)",
+        f"to {fmt(excess, 'N·m')} (limits ±[{limits}] N·m: clip each joint to its own range){problem}",
     )

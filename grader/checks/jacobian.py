@@ -75,6 +75,9 @@ def _compare(ctx, bodies: tuple[str, ...], postures: np.ndarray, rows: slice, wh
             reason = reason or f"compute_jacobian returned shape {J.shape}, expected (6, {model.nv})"
             continue
         error = np.abs(J[rows] - finite_difference_jacobian(model, q, body)[rows]).max()
+        if not np.isfinite(error):
+            error = np.inf
+            reason = reason or "compute_jacobian returned NaN or inf"
         worst = max(worst, error)
         passed += bool(error < TOLERANCE)
     total = len(items)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 from forcelab import experiments
-from grader.runner import Outcome, check, fmt, history_problem
+from grader.runner import Outcome, StudentError, check, fmt, history_problem
 
 CHECKS: list = []
 PATHS = {
@@ -40,6 +40,8 @@ def _follow(ctx, label: str) -> Outcome:
     ctx.require("surface_following", "ForceController")
     experiment = PATHS[label]
     run = ctx.run(experiment, keep=label)
+    if run.failure():
+        raise StudentError(run.failure())
     f = run.figures
     problem = f" ({run.problem()})" if run.problem() else ""
     what = f"{label} (radius {fmt(experiment.radius * 100, 'cm')}, {fmt(experiment.force, 'N')})"
