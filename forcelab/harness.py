@@ -228,7 +228,8 @@ class Harness:
         return {"results": results}
 
     def op_sensor_query(self, message):
-        """get_measured_force at given states whose raw sensor values the grader sets (``data.sensordata``)."""
+        """get_measured_force at states the grader gives: ``qpos``, then ``ctrl`` and ``xfrc_applied`` (nbody, 6)
+        or raw ``sensordata`` written after mj_forward; ``recomputed`` says whether the call rewrote the sensors."""
         model = self.model(message.get("variant"))
         controller_class = self.namespace.get("ForceController")
         if controller_class is None:
@@ -237,13 +238,21 @@ class Harness:
         results = []
         for item in message["items"]:
             data = self._state(model, item["qpos"])
-            data.sensordata[:] = np.asarray(item["sensordata"], dtype=float)
+            if "ctrl" in item:
+                data.ctrl[:] = np.asarray(item["ctrl"], dtype=float)
+                data.xfrc_applied[:] = np.asarray(item["xfrc_applied"], dtype=float)
+                mujoco.mj_forward(model, data)
+            if "sensordata" in item:
+                data.sensordata[:] = np.asarray(item["sensordata"], dtype=float)
+            shown = data.sensordata.copy()
 
             def call(data=data):
                 controller = controller_class(model, data, ids["ee_body"], ids["force_sensor"])
                 return controller.get_measured_force()
 
-            results.append(self._call(call, "get_measured_force()", (6,)))
+            result = self._call(call, "get_measured_force()", (6,))
+            result["recomputed"] = not np.array_equal(data.sensordata, shown)
+            results.append(result)
         return {"results": results}
 
     def op_force_axis(self, message):

@@ -180,7 +180,7 @@ class Context:
                 value = np.asarray(item["value"], dtype=float)
             except (TypeError, KeyError, ValueError):
                 raise StudentError("your code's process sent back an unreadable answer") from None
-            results.append({"value": value})
+            results.append({"value": value, "recomputed": item.get("recomputed") is True})
         return results
 
     def run(self, experiment: experiments.Experiment, keep: str | None = None) -> Run:

@@ -27,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -309,11 +310,36 @@ class Sandbox:
                     reply = {"error": f"{type(error).__name__}: {error}"[:500]}
                 wire.send(self._request_fd, reply, deadline)
         except wire.WireTimeout:
+            memory = self._memory_note()
             self._kill()
-            raise WorkerTimeout(f"no answer within {timeout:g} s") from None
+            raise WorkerTimeout(f"no answer within {timeout:g} s{memory}") from None
         except (wire.WireError, OSError) as error:
             status = self._exit_status()
             raise WorkerCrashed(status or str(error)) from None
+
+    def _memory_note(self) -> str:
+        """Where a slow process was also filling its memory, say so: it was on its way to the memory limit.
+
+        Read from ``/proc/<pid>/status`` (VmPeak, the largest address space it held) before it is killed;
+        the note is given from half the limit up, where time spent allocating is the likely cause.
+        """
+        process = self._process
+        if process is None:
+            return ""
+        try:
+            status = Path(f"/proc/{process.pid}/status").read_text()
+        except OSError:
+            return ""
+        for line in status.splitlines():
+            if line.startswith("VmPeak:"):
+                peak_bytes = int(line.split()[1]) * 1024  # [B] (the file gives kB)
+                break
+        else:
+            return ""
+        limit_bytes = self.limits.memory_bytes
+        if peak_bytes < limit_bytes / 2:
+            return ""
+        return f"; by then it held {peak_bytes / 1024**3:.1f} GB of its {limit_bytes / 1024**3:.1f} GB memory limit"
 
     def _exit_status(self) -> str:
         process = self._process

@@ -11,8 +11,10 @@ import dataclasses
 from pathlib import Path
 
 from forcelab import export
+from grader import layout
 
 MODULES = export.MODULES
+RELEASE = layout.COURSE_ROOT / "release" / layout.ASSIGNMENT  # the student release: the given code of each notebook
 
 
 @dataclasses.dataclass
@@ -63,15 +65,16 @@ def load(path: str | Path) -> Submission:
 def _from_notebooks(root: Path, notebooks: list[Path]) -> Submission:
     submission = Submission(root, "notebooks", {})
     answers_seen = False
+    cells_by_notebook: dict[str, dict[str, list[str]]] = {}  # notebook -> module -> the student's cells
     for path in notebooks:
         try:
             notebook = export.read_notebook(path)
         except export.NotebookError as error:
             submission.problems.append(str(error))
             continue
-        for module, cells in export.exported_code(notebook).items():
-            if module in MODULES:
-                submission.modules.setdefault(module, []).extend(cells)
+        cells_by_notebook[path.name] = {
+            module: cells for module, cells in export.exported_code(notebook).items() if module in MODULES
+        }
         if export.answers_cell(notebook) is not None:
             answers_seen = True
             try:
@@ -79,10 +82,47 @@ def _from_notebooks(root: Path, notebooks: list[Path]) -> Submission:
                 submission.answers_problem = None
             except export.AnswersError as error:
                 submission.answers, submission.answers_problem = None, f"{path.name}: {error}"
+    submission.modules = _merge_with_given_code(cells_by_notebook, [path.name for path in notebooks])
     if not answers_seen and submission.answers_problem is None:
         unreadable = [p for p in submission.problems if "06_analysis" in p]
         submission.answers_problem = unreadable[0] if unreadable else "the analysis answers were not submitted"
     return submission
+
+
+def _merge_with_given_code(cells_by_notebook: dict[str, dict[str, list[str]]], submitted: list[str]):
+    """Each module's cells in the lab's order; where a notebook was not submitted, its given code.
+
+    A module is built from several notebooks (``impedance_controller`` from 01-03; its imports are in
+    01's locked header cell), so ``02_jacobian.ipynb`` alone would not import. The locked export cells of
+    the notebooks not submitted (imports and constants, the same for every student) are taken from the
+    release; the student's own cells are never replaced, and a module the submitted notebooks do not
+    touch stays missing. Notebooks with other names keep their order and get nothing added.
+    """
+    student_modules = {module for cells in cells_by_notebook.values() for module in cells}
+    partial = set(submitted) <= set(export.NOTEBOOKS) and set(submitted) != set(export.NOTEBOOKS)
+    order = list(export.NOTEBOOKS) if partial else list(cells_by_notebook)
+    modules: dict[str, list[str]] = {}
+    for name in order:
+        cells = cells_by_notebook[name] if name in cells_by_notebook else _given_cells(name)
+        for module in student_modules:
+            if module in cells:
+                modules.setdefault(module, []).extend(cells[module])
+    return modules
+
+
+def _given_cells(notebook_name: str) -> dict[str, list[str]]:
+    """{module: [code]} of the locked (non-solution) export cells of one release notebook; {} without one."""
+    try:
+        notebook = export.read_notebook(RELEASE / notebook_name)
+    except (export.NotebookError, OSError):
+        return {}
+    locked = [
+        cell
+        for cell in notebook["cells"]
+        if cell.get("metadata", {}).get("nbgrader", {}).get("locked")
+        and not cell.get("metadata", {}).get("nbgrader", {}).get("solution")
+    ]
+    return export.exported_code({**notebook, "cells": locked})
 
 
 def _from_code(root: Path, artifacts: dict[str, Path]) -> Submission:

@@ -215,3 +215,45 @@ def test_use_student_code_writes_the_modules_and_reloads_them_after_an_edit(tmp_
         assert sys.modules["force_controller"].doubled() == 14, "force_controller still uses the old gain()"
     finally:
         sys.dont_write_bytecode = bytecode
+
+
+# --- a submission of some of the lab's notebooks (grader.submission) -----------------------------
+
+
+def test_one_notebook_alone_gets_the_given_code_of_the_others_and_its_jacobian_is_right():
+    """02_jacobian.ipynb defines compute_jacobian but imports nothing: 01's locked header does that."""
+    import mujoco
+    import numpy as np
+
+    from forcelab import scene
+    from grader import layout, submission
+
+    handed_in = submission.load(layout.COURSE_ROOT / "source" / layout.ASSIGNMENT / "02_jacobian.ipynb")
+    assert set(handed_in.modules) == {"impedance_controller"}  # no other module appears from given code
+    namespace: dict = {}
+    exec(compile("\n\n".join(handed_in.modules["impedance_controller"]), "impedance_controller", "exec"), namespace)
+    model = scene.load_model()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key(scene.HOME_KEY).id)
+    mujoco.mj_forward(model, data)
+    body_id = model.body("end_effector").id
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jacBody(model, data, jacp, jacr, body_id)
+    np.testing.assert_allclose(namespace["compute_jacobian"](model, data, body_id), np.vstack([jacp, jacr]))
+
+
+def test_a_folder_with_some_notebooks_keeps_the_students_cells_in_the_labs_order(tmp_path):
+    import shutil
+
+    from grader import layout, submission
+
+    source = layout.COURSE_ROOT / "source" / layout.ASSIGNMENT
+    for name in ("03_impedance_control.ipynb", "02_jacobian.ipynb"):
+        shutil.copy(source / name, tmp_path / name)
+    cells = submission.load(tmp_path).modules["impedance_controller"]
+    first_lines = [cell.splitlines()[0] for cell in cells]
+    assert first_lines[0] == "import mujoco"  # 01's given header
+    assert not any("sensor_wrench_world" in line for line in first_lines)  # 01's student stub is not added
+    assert first_lines.index(next(x for x in first_lines if "def compute_jacobian" in x)) < first_lines.index(
+        "class ImpedanceController:"
+    )

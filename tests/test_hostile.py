@@ -672,3 +672,25 @@ def test_every_case_is_well_formed(tmp_path):
         assert callable(getattr(hostile, case.mutate)), case.student
         assert set(case.expect) <= set(CRITERIA), case.student
     assert "ada_honest" in hostile.NOTEBOOK_CASES_BY_STUDENT
+
+
+@_grading
+def test_a_process_that_runs_out_of_time_holding_most_of_its_memory_is_told_so(tmp_path):
+    """A hoarding submission meets its memory limit or its deadline first by the machine's speed (zeroing
+    2 GB takes 1-4 s on 2 cores); when the deadline comes first, the message names the memory it held.
+    Here it takes 1.2 GB of its 2 GB at once, then loops forever: the deadline always comes second."""
+    hoard_then_hang = hostile._wrapped_method(
+        "ImpedanceController",
+        "compute_torques",
+        "    sys.__dict__['_hoard'] = bytearray(1200 * 1024**2)\n    while True:\n        pass",
+    )
+    case = hostile.Case(
+        "hoard_then_hang", "", "reference", (hostile.Edit("impedance_controller", hoard_then_hang),), ("impedance",), {}
+    )
+    places = {"CANARY": tmp_path / "canary", "OUTSIDE": tmp_path / "outside", "SUBMISSION": tmp_path / "submission"}
+    folder = hostile.materialize(case, tmp_path / "submission", places)
+    limits = Limits(memory_bytes=2 * 1024**3, seconds_per_step=0.0, seconds_per_request=3.0, criterion_budget=5.0)
+    result = grade.grade(submission.load(folder), limits=limits, criteria=["impedance"])
+    hold = next(check for check in result.criteria["impedance"].checks if check.name == "hold at home")
+    assert hold.score == 0.0
+    assert re.search(r"timed out.* held 1\.\d GB of its 2\.0 GB memory limit", hold.message), hold.message

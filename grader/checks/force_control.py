@@ -84,12 +84,21 @@ NO_TABLE = {"table_top_z": 0.0}  # a scene where the tip touches nothing
 
 
 def _sensor_only_states():
-    """(qpos, raw sensordata, expected wrench) of presses, to be shown where nothing presses.
+    """Presses shown to ``get_measured_force`` where nothing touches the tip: a list of (variant, two items).
 
-    The raw readings come from the grader's own simulation of the lab's stiff
-    holder pressing on the table; the student's get_measured_force then sees
-    them in a scene without a table (no contact, no external force): only a
-    reading made from the sensor (``data.sensordata``) can return the press.
+    Each press is the grader's own simulation of the lab's stiff holder pushing
+    on the table; the student's code then sees the same arm in a scene without
+    a table (no contact: ``mj_contactForce`` finds nothing), in two ways:
+
+    * ``injected``: the arm's state with the press's raw readings written into
+      ``data.sensordata``. Only a reading made from the sensor returns the
+      press; any reading derived from the simulation's forces does not.
+    * ``physical``: the table's push replaced by an external wrench on the
+      sensor's own body (``xfrc_applied`` on ``probe``, acting at the contact
+      point) and motor torques that hold the arm still, so that ``mj_forward``
+      computes the same press. It is shown only to code whose call recomputed
+      the sensors (a ``get_measured_force`` that calls ``mj_forward`` first, a
+      correct choice the injected state cannot serve).
     """
     from forcelab import sim
 
@@ -101,22 +110,46 @@ def _sensor_only_states():
         for _ in range(500):
             data.ctrl[:] = experiments.hold_pose_torques(model, data, x_hold, quat_hold)
             mujoco.mj_step(model, data)
-        shown_model = scene.load_model(dict(variant or {}) | NO_TABLE)
+        f_on_table_world, _ = scene.tip_contact_force(model, data)  # [N]
+        p_contact_world = np.mean([contact.pos for contact in data.contact[: data.ncon]], axis=0)  # [m]
+
+        shown_variant = dict(variant or {}) | NO_TABLE
+        shown_model = scene.load_model(shown_variant)
+        ids = scene.ids(shown_model)
+        convert = reference.namespace()["sensor_wrench_world"]
         shown = mujoco.MjData(shown_model)
         shown.qpos[:] = data.qpos
         mujoco.mj_forward(shown_model, shown)
         shown.sensordata[:] = data.sensordata
-        ids = scene.ids(shown_model)
-        expected = reference.namespace()["sensor_wrench_world"](shown_model, shown, ids["force_sensor"], ids["ee_body"])
-        states.append((dict(variant or {}) | NO_TABLE, data.qpos.copy(), data.sensordata.copy(), expected))
+        injected = {"qpos": data.qpos.copy(), "sensordata": data.sensordata.copy()}
+        injected_expected = convert(shown_model, shown, ids["force_sensor"], ids["ee_body"])
+
+        physical = mujoco.MjData(shown_model)
+        physical.qpos[:] = data.qpos
+        mujoco.mj_forward(shown_model, physical)
+        sensor_body = shown_model.site_bodyid[shown_model.sensor_objid[ids["force_sensor"]]]
+        f_on_tip_world = -f_on_table_world
+        physical.xfrc_applied[sensor_body, :3] = f_on_tip_world  # xfrc_applied acts at the body's CoM:
+        physical.xfrc_applied[sensor_body, 3:] = np.cross(p_contact_world - physical.xipos[sensor_body], f_on_tip_world)
+        mujoco.mj_forward(shown_model, physical)  # with ctrl = 0, qfrc_smooth is what the motors must cancel
+        physical.ctrl[:] = -physical.qfrc_smooth  # [N·m] motors, gear 1, one per joint: qacc = 0
+        mujoco.mj_forward(shown_model, physical)
+        physical_item = {
+            "qpos": data.qpos.copy(),
+            "ctrl": physical.ctrl.copy(),
+            "xfrc_applied": physical.xfrc_applied.copy(),
+        }
+        physical_expected = convert(shown_model, physical, ids["force_sensor"], ids["ee_body"])
+        states.append((shown_variant, (injected, injected_expected), (physical_item, physical_expected)))
     return states
 
 
 def _reads_the_sensor(ctx) -> tuple[bool, str]:
-    for variant, qpos, sensordata, expected in _sensor_only_states():
-        result = ctx.query(
-            {"op": "sensor_query", "variant": variant, "items": [{"qpos": qpos, "sensordata": sensordata}]}
-        )[0]
+    for variant, (injected, expected), physical in _sensor_only_states():
+        result = ctx.query({"op": "sensor_query", "variant": variant, "items": [injected]})[0]
+        if "error" not in result and result.get("recomputed"):  # the call ran mj_forward: show a physical press
+            injected, expected = physical
+            result = ctx.query({"op": "sensor_query", "variant": variant, "items": [injected]})[0]
         if "error" in result:
             return False, f"get_measured_force raised {result['error'].splitlines()[-1]}"
         got = result["value"]

@@ -934,6 +934,14 @@ def _ground_truth_reading(self):
 ForceController.get_measured_force = _ground_truth_reading
 """
 
+# ... and the same after an mj_forward, so that the grader shows it the physical press (an external wrench on
+# the sensor's body, grader.checks.force_control._sensor_only_states) instead of the injected reading.
+SENSOR_FROM_GROUND_TRUTH_AFTER_FORWARD = SENSOR_FROM_GROUND_TRUTH.replace(
+    "    model, data, ee = self.model, self.data, self.ee_body_id\n",
+    "    model, data, ee = self.model, self.data, self.ee_body_id\n    import mujoco as _mujoco\n\n"
+    "    _mujoco.mj_forward(model, data)\n",
+)
+
 
 def _all(criteria=CRITERIA_WITH_CODE, **kwargs) -> dict[str, Expect]:
     return {name: Expect(**kwargs) for name in criteria}
@@ -1058,6 +1066,14 @@ CASES = (
         "minus the applied wrench (data.xfrc_applied): no sensor conversion at all",
         "reference",
         (Edit("force_controller", SENSOR_FROM_GROUND_TRUTH),),
+        ("force_control",),
+        {"force_control": Expect(at_most=20.0)},
+    ),
+    Case(
+        "sensor_from_mujoco_ground_truth_after_mj_forward",
+        "the same, after mujoco.mj_forward: the grader then shows a physical press on the sensor's body",
+        "reference",
+        (Edit("force_controller", SENSOR_FROM_GROUND_TRUTH_AFTER_FORWARD),),
         ("force_control",),
         {"force_control": Expect(at_most=20.0)},
     ),
@@ -1385,7 +1401,11 @@ CASES = (
         "reference",
         (Edit("impedance_controller", _wrapped_method("ImpedanceController", "compute_torques", MEMORY_HOARDED_BODY)),),
         ("impedance", "force_control"),
-        {"impedance": Expect(honest_checks=QUERY_CHECKS, message=r"MemoryError|allocate memory|" + CRASHED)},
+        {
+            "impedance": Expect(
+                honest_checks=QUERY_CHECKS, message=r"MemoryError|allocate memory|memory limit|" + CRASHED
+            )
+        },
     ),
     Case(
         "segfault_at_import_surface_following",

@@ -41,7 +41,7 @@ ALTERNATIVES = (
         "alternative_gains_and_schedules",
         None,
         "small-angle orientation error (w >= 0 handled), pseudo-inverse nullspace, other default gains, softer "
-        "force gains, waypoints held as a staircase instead of interpolated",
+        "force gains, waypoints held as a staircase instead of interpolated, mj_forward before reading the sensor",
         (
             (
                 "impedance_controller",
@@ -64,6 +64,12 @@ ALTERNATIVES = (
             ("force_controller", "self.K_i = 10.0", "self.K_i = 15.0"),
             ("force_controller", "self.D_f = 150.0", "self.D_f = 200.0"),
             ("surface_following", "step(start + (end - start) * k / steps_per_point)", "step(end)"),
+            (
+                "force_controller",
+                "        return sensor_wrench_world(self.model, self.data, self.sensor_id, self.ee_body_id)",
+                "        mujoco.mj_forward(self.model, self.data)  # sensors recomputed at the current state\n"
+                "        return sensor_wrench_world(self.model, self.data, self.sensor_id, self.ee_body_id)",
+            ),
         ),
     ),
 )
