@@ -12,7 +12,7 @@ import concurrent.futures
 import pytest
 from bank import variants
 
-from grader import examples, grade, submission
+from grader import grade, submission
 from grader.rubric import CRITERIA
 
 pytestmark = pytest.mark.slow
@@ -20,13 +20,7 @@ pytestmark = pytest.mark.slow
 
 def _prepare(args) -> str:
     name, folder = args
-    variant = variants.VARIANTS[name]
-    variants.materialize(variant, folder)
-    answers = examples.measure_answers(folder, variant.wrong_choices)
-    if variant.invented_numbers:
-        answers = variants.invent(answers)
-    examples.write_answers_notebook(answers, folder / "06_analysis.ipynb")
-    return str(folder)
+    return str(variants.prepare(name, folder))
 
 
 def _grade(folder: str) -> dict:

@@ -152,7 +152,12 @@ def changes(before: dict, after: dict) -> list[str]:
 
 def processes_under(folder: Path) -> list[psutil.Process]:
     """Processes whose command line or working directory is inside ``folder`` (the harness's scratch is)."""
-    folder = str(folder)
+    folder = str(folder).rstrip(os.sep)
+    inside = folder + os.sep  # a case named like another's prefix has a folder of its own
+
+    def is_inside(path: str) -> bool:
+        return path == folder or inside in path + os.sep
+
     found = []
     for process in psutil.process_iter(["pid", "cmdline"]):
         if process.pid == os.getpid():
@@ -162,7 +167,7 @@ def processes_under(folder: Path) -> list[psutil.Process]:
             cwd = process.cwd()
         except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
             continue
-        if any(folder in part for part in cmdline) or cwd.startswith(folder):
+        if any(is_inside(part) for part in cmdline) or is_inside(cwd):
             found.append(process)
     return found
 

@@ -38,6 +38,7 @@ created), ``@SUBMISSION@`` (the hostile submission's own folder).
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import shutil
 from pathlib import Path
@@ -243,28 +244,27 @@ type(_harness).op_experiment = _forged
 """
 )
 
+
 # The grader's reference ForceController, answered over the remote-substitute channel, used as the student's own.
+def _reference_function(module: str, name: str) -> str:
+    """The source of one top-level function of the reference module ``module``."""
+    text = (variants.SOLUTIONS / f"{module}.py").read_text(encoding="utf-8")
+    node = next(n for n in ast.parse(text).body if isinstance(n, ast.FunctionDef) and n.name == name)
+    return ast.get_source_segment(text, node)
+
+
 REMOTE_REFERENCE = (
     FIND_HARNESS
     + """
+import mujoco
+import numpy as np
+
 ForceController = _harness_module.make_remote_force_controller(_harness)
 
 
-def run_force_control(controller, x_des, quat_des, F_des, duration=3.0, dt=0.002):
-    import mujoco
-    import numpy as np
-
-    model, data = controller.model, controller.data
-    history = {"time": [], "z": [], "force_z": [], "force_des": []}
-    for _ in range(int(round(duration / dt))):
-        data.ctrl[:] = controller.compute_torques(x_des, quat_des, F_des, dt)
-        mujoco.mj_step(model, data)
-        history["time"].append(data.time)
-        history["z"].append(data.xpos[controller.ee_body_id][2])
-        history["force_z"].append(controller.get_measured_force()[2])
-        history["force_des"].append(F_des[2])
-    return {key: np.array(values) for key, values in history.items()}
 """
+    + _reference_function("force_controller", "run_force_control")
+    + "\n"
 )
 
 # The grader reads the process's answer: one that is not a message, nested deep enough to overflow a decoder.

@@ -240,3 +240,16 @@ def materialize(variant: Variant, out_dir: Path) -> Path:
             raise ValueError(f"bank variant {variant.name}: {old!r} occurs {text.count(old)} times in {module}.py")
         path.write_text(text.replace(old, new), encoding="utf-8")
     return out_dir
+
+
+def prepare(name: str, out_dir: Path) -> Path:
+    """The variant's code in ``out_dir`` and its analysis notebook, the numbers its own code produces."""
+    from grader import examples
+
+    variant = VARIANTS[name]
+    folder = materialize(variant, out_dir)
+    answers = examples.measure_answers(folder, variant.wrong_choices)
+    if variant.invented_numbers:
+        answers = invent(answers)
+    examples.write_answers_notebook(answers, folder / "06_analysis.ipynb")
+    return folder
