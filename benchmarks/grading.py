@@ -3,8 +3,8 @@
 Run it from the repository root (nbgrader needs the venv's ``bin`` on ``PATH``;
 this script puts it there for its own subprocesses)::
 
-    /work/venv/bin/python benchmarks/grading.py            # everything: ~10 min on 2 quiet cores, more under load
-    /work/venv/bin/python benchmarks/grading.py --only 3,4 # some sections only
+    .venv/bin/python benchmarks/grading.py            # everything: ~10 min on 2 quiet cores, more under load
+    .venv/bin/python benchmarks/grading.py --only 3,4 # some sections only
 
 It measures, in one run, and prints beside each target:
 

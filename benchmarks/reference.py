@@ -2,7 +2,7 @@
 
 Run it from the repository root::
 
-    /work/venv/bin/python benchmarks/reference.py
+    .venv/bin/python benchmarks/reference.py
 
 It runs ``solutions/`` through the same experiments the notebooks and the
 grader use (:mod:`forcelab.experiments`), measured on the ground truth of
