@@ -714,11 +714,11 @@ def surface_following_seconds(loaded, remote: bool, isolated: bool) -> dict:
         sandbox.submission = loaded
         handle = sandbox.reference.handle
 
-        def counted(call):
+        def counted(call, *args):
             calls[0] += 1
             started = time.perf_counter()
             try:
-                return handle(call)
+                return handle(call, *args)
             finally:
                 handling[0] += time.perf_counter() - started
 
@@ -809,6 +809,9 @@ def section_four(loaded: submission.Submission, figures: dict) -> None:
          "wire.encode/decode, both directions; the rest is the pipe and waking the other process"),
     ]  # fmt: skip
     print_rows(rows)
+    for what, run in (("remote, isolated", remote), ("remote, in process", remote_direct), ("own", plain)):
+        if run["score"] != CRITERIA["surface_following"]:
+            print(f"  WARNING: surface following ({what}) scored {run['score']:g}, not full marks: times not valid")
     passed = total_ratio <= TARGET_ISOLATION
     figures["targets"].append(
         ("4. grade isolated / in process", f"{total_ratio:.2f} x", f"<= {TARGET_ISOLATION:g} x", passed)

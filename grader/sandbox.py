@@ -206,7 +206,7 @@ class Sandbox:
         if not self.isolated:
             from forcelab import harness
 
-            self._harness = harness.Harness(self._workdir, _DirectChannel(self.reference))
+            self._harness = harness.Harness(self._workdir, _DirectChannel(self.reference, self.substitutes))
         else:
             request_r, request_w = os.pipe()
             response_r, response_w = os.pipe()
@@ -364,8 +364,9 @@ class Sandbox:
 class _DirectChannel:
     """In-process stand-in for the pipe (the benchmark's 'no isolation' mode)."""
 
-    def __init__(self, reference_service: ReferenceService):
+    def __init__(self, reference_service: ReferenceService, granted: dict):
         self.reference_service = reference_service
+        self.granted = granted  # the substitutes the grader granted: only these answer
 
     def call_grader(self, message):
-        return self.reference_service.handle(message)
+        return self.reference_service.handle(message, self.granted)

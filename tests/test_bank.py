@@ -85,3 +85,16 @@ def test_the_bank_has_a_bug_for_every_criterion():
     covered = {variant.criterion for variant in variants.BUGS}
     assert covered == set(CRITERIA)
     assert len(variants.BUGS) >= 12
+
+
+def test_grading_in_process_gives_the_isolated_grade_substitutes_included(bank, tmp_path):
+    """``forcelab grade --no-isolation`` (and the benchmark's baseline) runs the student's code in the grader's
+    process: the same checks, the same scores. raw_sensor_reading fails its force control, so its surface
+    following is driven by the remote reference ForceController, answered in process."""
+    folder = variants.materialize(variants.VARIANTS["raw_sensor_reading"], tmp_path / "raw_sensor_reading")
+    criteria = ["force_control", "surface_following"]
+    in_process = grade.grade(submission.load(folder), isolated=False, criteria=criteria).as_dict()
+    isolated, _ = bank["raw_sensor_reading"]
+    for name in criteria:
+        assert in_process["criteria"][name] == isolated["criteria"][name], name
+    assert any("reference ForceController" in note for note in in_process["criteria"]["surface_following"]["notes"])
