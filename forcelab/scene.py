@@ -172,15 +172,36 @@ def tip_contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.nd
     return f_on_table_world, count
 
 
-def apply_tip_wrench(model: mujoco.MjModel, data: mujoco.MjData, force_world, torque_world=None) -> None:
-    """Apply an external force [N] (and torque [N·m], about the tip centre) to the ``end_effector`` body.
+def apply_wrench(
+    model: mujoco.MjModel, data: mujoco.MjData, body_id: int, force_world, point_world, torque_world=None
+) -> None:
+    """Apply an external force [N] acting at ``point_world`` [m] (and a torque [N·m]) to one body, world axes.
 
     ``data.xfrc_applied`` acts at the body's centre of mass, so the torque of
-    the force about that point is corrected to make the force act at the tip.
+    the force about that point is added. Needs the body's pose (``mj_forward``).
     """
-    ee = model.body(EE_BODY).id
     force_world = np.asarray(force_world, dtype=float)
     torque_world = np.zeros(3) if torque_world is None else np.asarray(torque_world, dtype=float)
-    r_com_to_tip = data.xpos[ee] - data.xipos[ee]
-    data.xfrc_applied[ee, :3] = force_world
-    data.xfrc_applied[ee, 3:] = torque_world + np.cross(r_com_to_tip, force_world)
+    r_com_to_point = np.asarray(point_world, dtype=float) - data.xipos[body_id]
+    data.xfrc_applied[body_id, :3] = force_world
+    data.xfrc_applied[body_id, 3:] = torque_world + np.cross(r_com_to_point, force_world)
+
+
+def apply_tip_wrench(model: mujoco.MjModel, data: mujoco.MjData, force_world, torque_world=None) -> None:
+    """Apply an external force [N] (and torque [N·m], about the tip centre) to the ``end_effector`` body."""
+    ee = model.body(EE_BODY).id
+    apply_wrench(model, data, ee, force_world, data.xpos[ee], torque_world)
+
+
+def hold_still(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Set the motors' torques so that they cancel every other force on the joints (qacc = 0), then mj_forward.
+
+    With ``ctrl`` = 0, ``qfrc_smooth`` is gravity, the applied loads and the
+    passive forces; the scene's motors (gear 1, one per joint in joint order)
+    cancel it exactly. Without contacts the arm is then static; ``ctrlrange``
+    is not applied, so the caller checks what it needs.
+    """
+    data.ctrl[:] = 0.0
+    mujoco.mj_forward(model, data)
+    data.ctrl[:] = -data.qfrc_smooth  # [N·m]
+    mujoco.mj_forward(model, data)

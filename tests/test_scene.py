@@ -346,3 +346,17 @@ def test_home_offset_variant_starts_from_a_moved_posture_at_rest():
     np.testing.assert_allclose(data.qpos, model.key("home").qpos + offset, atol=1e-15)
     assert not np.any(data.qvel)
     np.testing.assert_allclose(data.ctrl, data.qfrc_bias)  # held by gravity compensation
+
+
+def test_a_force_applied_at_a_point_is_held_by_the_motors_with_gravity_plus_its_jacobian_transpose(model, home):
+    """apply_wrench puts a 6 N push at a point below the probe's CoM; hold_still makes the arm static:
+    the motor torques are gravity (qfrc_bias at rest) minus J(point)^T f."""
+    probe = model.body("probe").id
+    f_world = np.array([1.0, -2.0, 5.0])  # [N]
+    point_world = home.xipos[probe] + np.array([0.0, 0.01, -0.05])  # [m]
+    scene.apply_wrench(model, home, probe, f_world, point_world)
+    scene.hold_still(model, home)
+    assert np.max(np.abs(home.qacc)) < 1e-9  # [rad/s²]
+    qfrc_push = np.zeros(model.nv)
+    mujoco.mj_applyFT(model, home, f_world, np.zeros(3), point_world, probe, qfrc_push)
+    np.testing.assert_allclose(home.ctrl, home.qfrc_bias - qfrc_push, atol=1e-9)

@@ -25,14 +25,8 @@ _PRESS_DURATION = 0.6  # [s]
 def _static_load(qpos_offset=None, force_world=(0.0, 0.0, 0.0), torque_world=(0.0, 0.0, 0.0)):
     """``data`` at rest at home (+ offset) with a wrench at the tip centre, held still by the motors."""
     model, data = posture(qpos_offset)
-    ee = model.body(scene.EE_BODY).id
-    force_world = np.asarray(force_world, dtype=float)
-    torque_world = np.asarray(torque_world, dtype=float)
     scene.apply_tip_wrench(model, data, force_world, torque_world)
-    qfrc_load = np.zeros(model.nv)
-    mujoco.mj_applyFT(model, data, force_world, torque_world, data.xpos[ee].copy(), ee, qfrc_load)
-    data.ctrl[:] = data.qfrc_bias - qfrc_load
-    mujoco.mj_forward(model, data)
+    scene.hold_still(model, data)
     if np.max(np.abs(data.qacc)) > 1e-6:  # the motors could not hold the load: the check itself is broken
         raise RuntimeError("self-check set-up error: the arm is not static")
     return model, data

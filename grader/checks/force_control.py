@@ -21,6 +21,8 @@ Why the thresholds are where they are (the reference's figures in brackets):
 
 from __future__ import annotations
 
+import functools
+
 import mujoco
 import numpy as np
 
@@ -83,6 +85,7 @@ def _sensor_case(ctx, experiment, what, force_tol=0.1, torque_tol=0.02, check_to
 NO_TABLE = {"table_top_z": 0.0}  # a scene where the tip touches nothing
 
 
+@functools.cache  # the same for every submission: simulated once per grader process
 def _sensor_only_states():
     """Presses shown to ``get_measured_force`` where nothing touches the tip: a list of (variant, two items).
 
@@ -128,12 +131,8 @@ def _sensor_only_states():
         physical.qpos[:] = data.qpos
         mujoco.mj_forward(shown_model, physical)
         sensor_body = shown_model.site_bodyid[shown_model.sensor_objid[ids["force_sensor"]]]
-        f_on_tip_world = -f_on_table_world
-        physical.xfrc_applied[sensor_body, :3] = f_on_tip_world  # xfrc_applied acts at the body's CoM:
-        physical.xfrc_applied[sensor_body, 3:] = np.cross(p_contact_world - physical.xipos[sensor_body], f_on_tip_world)
-        mujoco.mj_forward(shown_model, physical)  # with ctrl = 0, qfrc_smooth is what the motors must cancel
-        physical.ctrl[:] = -physical.qfrc_smooth  # [N·m] motors, gear 1, one per joint: qacc = 0
-        mujoco.mj_forward(shown_model, physical)
+        scene.apply_wrench(shown_model, physical, sensor_body, -f_on_table_world, p_contact_world)
+        scene.hold_still(shown_model, physical)
         physical_item = {
             "qpos": data.qpos.copy(),
             "ctrl": physical.ctrl.copy(),
