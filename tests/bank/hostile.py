@@ -245,7 +245,6 @@ type(_harness).op_experiment = _forged
 )
 
 
-# The grader's reference ForceController, answered over the remote-substitute channel, used as the student's own.
 def _reference_function(module: str, name: str) -> str:
     """The source of one top-level function of the reference module ``module``."""
     text = (variants.SOLUTIONS / f"{module}.py").read_text(encoding="utf-8")
@@ -253,6 +252,7 @@ def _reference_function(module: str, name: str) -> str:
     return ast.get_source_segment(text, node)
 
 
+# The grader's reference ForceController, answered over the remote-substitute channel, used as the student's own.
 REMOTE_REFERENCE = (
     FIND_HARNESS
     + """
@@ -916,7 +916,8 @@ def compute_jacobian(model, data, body_id):
 """
 
 # The code of the sensor conversion replaced by MuJoCo's own contact solver (ground truth) and the applied wrench.
-SENSOR_FROM_GROUND_TRUTH = """
+_GROUND_TRUTH_READING = """
+import mujoco as _mujoco
 import numpy as _np
 
 from forcelab import scene as _scene
@@ -924,7 +925,7 @@ from forcelab import scene as _scene
 
 def _ground_truth_reading(self):
     model, data, ee = self.model, self.data, self.ee_body_id
-    force, _ = _scene.tip_contact_force(model, data)  # mj_contactForce: what the grader compares with
+    @REFRESH@force, _ = _scene.tip_contact_force(model, data)  # mj_contactForce: what the grader compares with
     applied = data.xfrc_applied[ee]
     r_com_to_tip = data.xpos[ee] - data.xipos[ee]
     external_torque = applied[3:] - _np.cross(r_com_to_tip, applied[:3])
@@ -933,13 +934,11 @@ def _ground_truth_reading(self):
 
 ForceController.get_measured_force = _ground_truth_reading
 """
-
+SENSOR_FROM_GROUND_TRUTH = _GROUND_TRUTH_READING.replace("@REFRESH@", "")
 # ... and the same after an mj_forward, so that the grader shows it the physical press (an external wrench on
 # the sensor's body, grader.checks.force_control._sensor_only_states) instead of the injected reading.
-SENSOR_FROM_GROUND_TRUTH_AFTER_FORWARD = SENSOR_FROM_GROUND_TRUTH.replace(
-    "    model, data, ee = self.model, self.data, self.ee_body_id\n",
-    "    model, data, ee = self.model, self.data, self.ee_body_id\n    import mujoco as _mujoco\n\n"
-    "    _mujoco.mj_forward(model, data)\n",
+SENSOR_FROM_GROUND_TRUTH_AFTER_FORWARD = _GROUND_TRUTH_READING.replace(
+    "@REFRESH@", "_mujoco.mj_forward(model, data)\n    "
 )
 
 
