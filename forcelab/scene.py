@@ -1,5 +1,10 @@
-"""The lab's scene: loading it (and its hidden variants), its named elements, the
-home pose, and the ground-truth contact force.
+"""The lab's scenes: loading them (and their hidden variants), their named elements,
+the home pose, and the ground-truth contact forces.
+
+Two scenes share the arm, the wrist sensor and every convention: the core
+lab's ``arm-contact-table.xml`` (a probe with a spherical tip) and the
+extensions' ``arm-flat-tool.xml`` (a flat square tool on four spherical feet);
+``SceneVariant(asset=FLAT_TOOL_ASSET)`` selects the second.
 
 Every quantity is in SI units and world axes unless its name says otherwise.
 The element names below are the contract between the scene, the students'
@@ -16,14 +21,17 @@ import mujoco
 import numpy as np
 
 ASSET_DIR = Path(os.environ.get("FORCELAB_ASSETS", Path(__file__).resolve().parent.parent / "assets"))
-SCENE_XML = ASSET_DIR / "arm-contact-table.xml"
+SCENE_ASSET = "arm-contact-table.xml"  # the core lab's scene: a probe with a spherical tip
+FLAT_TOOL_ASSET = "arm-flat-tool.xml"  # the extensions' scene: a flat tool on four spherical feet
+SCENE_XML = ASSET_DIR / SCENE_ASSET
 
 EE_BODY = "end_effector"  # origin = centre of the spherical tip
 PROBE_BODY = "probe"  # the tool below the F/T sensor (its subtree includes end_effector)
 SENSOR_SITE = "ft_sensor"
 FORCE_SENSOR = "ee_force"
 TORQUE_SENSOR = "ee_torque"
-TIP_GEOM = "tip"
+TIP_GEOM = "tip"  # the probe's spherical tip (arm-contact-table.xml)
+FOOT_GEOMS = ("foot1", "foot2", "foot3", "foot4")  # the flat tool's feet (arm-flat-tool.xml), see assets/README.md
 TABLE_GEOM = "table"
 TABLE_BODY = "table"
 CONTACT_PAIR = "tip_table"
@@ -45,6 +53,11 @@ class SceneVariant:
     friction: float | None = None  # [-] sliding friction coefficient of tip-table
     probe_mass: float | None = None  # [kg] total mass below the sensor site
     home_offset: tuple[float, ...] | None = None  # [rad] (7,) added to the home posture at reset
+    asset: str | None = None  # file name in ASSET_DIR (None: the core scene); FLAT_TOOL_ASSET for the flat tool
+    table_tilt: tuple[float, float] | None = None  # [deg] table rotated about world x, then y, about its top centre
+    table_shift: tuple[float, float] | None = None  # [m] table moved along world x, y
+    joint_frictionloss: float | tuple[float, ...] | None = None  # [N·m] dry friction on every joint (or (7,))
+    joint_damping: float | tuple[float, ...] | None = None  # [N·m·s/rad] viscous damping on every joint (or (7,))
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -54,8 +67,9 @@ class SceneVariant:
         if not values:
             return cls()
         values = dict(values)
-        if values.get("home_offset") is not None:
-            values["home_offset"] = tuple(float(v) for v in values["home_offset"])
+        for key in ("home_offset", "table_tilt", "table_shift", "joint_frictionloss", "joint_damping"):
+            if isinstance(values.get(key), (list, tuple)):
+                values[key] = tuple(float(v) for v in values[key])
         return cls(**values)
 
 
@@ -65,15 +79,39 @@ NOMINAL = SceneVariant()
 def load_model(variant: SceneVariant | dict | None = None) -> mujoco.MjModel:
     """Compile the scene, optionally changed as ``variant`` says."""
     variant = variant if isinstance(variant, SceneVariant) else SceneVariant.from_dict(variant)
-    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    spec = mujoco.MjSpec.from_file(str(ASSET_DIR / (variant.asset or SCENE_ASSET)))
+    table_geom = spec.geom(TABLE_GEOM)
+    table_body = spec.body(TABLE_BODY)
+    half_height = table_geom.size[2]
+    top_center = np.array(table_body.pos, dtype=float) + [0.0, 0.0, half_height]  # [m] world, untilted
     if variant.table_top_z is not None:
-        table_geom = spec.geom(TABLE_GEOM)
-        table_body = spec.body(TABLE_BODY)
-        half_height = table_geom.size[2]
-        table_body.pos = [table_body.pos[0], table_body.pos[1], variant.table_top_z - half_height]
+        top_center[2] = variant.table_top_z
+    if variant.table_shift is not None:
+        top_center[:2] += np.asarray(variant.table_shift, dtype=float)
+    quat_table = np.array([1.0, 0.0, 0.0, 0.0])
+    if variant.table_tilt is not None:
+        about_x, about_y = np.radians(np.asarray(variant.table_tilt, dtype=float))
+        quat_x, quat_y = np.zeros(4), np.zeros(4)
+        mujoco.mju_axisAngle2Quat(quat_x, [1.0, 0.0, 0.0], about_x)
+        mujoco.mju_axisAngle2Quat(quat_y, [0.0, 1.0, 0.0], about_y)
+        mujoco.mju_mulQuat(quat_table, quat_y, quat_x)  # first about x, then about world y
+    R_table = np.zeros(9)
+    mujoco.mju_quat2Mat(R_table, quat_table)
+    table_body.pos = top_center - R_table.reshape(3, 3) @ [0.0, 0.0, half_height]  # the top centre stays put
+    table_body.quat = quat_table
     if variant.friction is not None:
-        pair = spec.pair(CONTACT_PAIR)
-        pair.friction = [variant.friction, variant.friction, pair.friction[2], pair.friction[3], pair.friction[4]]
+        for pair in spec.pairs:
+            if TABLE_GEOM in (pair.geomname1, pair.geomname2):
+                f = pair.friction
+                pair.friction = [variant.friction, variant.friction, f[2], f[3], f[4]]
+    for name, value in (("frictionloss", variant.joint_frictionloss), ("damping", variant.joint_damping)):
+        if value is not None:
+            per_joint = np.broadcast_to(np.asarray(value, dtype=float), (len(JOINTS),))
+            for joint, v in zip(JOINTS, per_joint):
+                if name == "damping":  # MuJoCo 4 keeps a joint's damping as (3,): linear term first
+                    spec.joint(joint).damping = [float(v), *spec.joint(joint).damping[1:]]
+                else:
+                    setattr(spec.joint(joint), name, float(v))
     model = spec.compile()
     if variant.probe_mass is not None:
         _scale_probe_mass(spec, model, variant.probe_mass)
@@ -96,16 +134,25 @@ def _scale_probe_mass(spec: mujoco.MjSpec, model: mujoco.MjModel, probe_mass: fl
 
 def ids(model: mujoco.MjModel) -> dict[str, int]:
     """The ids of the elements the lab relies on, looked up by name."""
-    return {
+    found = {
         "ee_body": model.body(EE_BODY).id,
         "probe_body": model.body(PROBE_BODY).id,
         "sensor_site": model.site(SENSOR_SITE).id,
         "force_sensor": model.sensor(FORCE_SENSOR).id,
         "torque_sensor": model.sensor(TORQUE_SENSOR).id,
-        "tip_geom": model.geom(TIP_GEOM).id,
         "table_geom": model.geom(TABLE_GEOM).id,
         "home_key": model.key(HOME_KEY).id,
     }
+    if is_flat_tool(model):
+        found["foot_geoms"] = tuple(model.geom(name).id for name in FOOT_GEOMS)
+    else:
+        found["tip_geom"] = model.geom(TIP_GEOM).id
+    return found
+
+
+def is_flat_tool(model: mujoco.MjModel) -> bool:
+    """True for ``arm-flat-tool.xml`` (four feet), False for the core scene (one spherical tip)."""
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, FOOT_GEOMS[0]) >= 0
 
 
 def reset_home(model: mujoco.MjModel, data: mujoco.MjData, qpos_offset=None) -> None:
@@ -134,14 +181,29 @@ def make_scene(variant: SceneVariant | dict | None = None) -> tuple[mujoco.MjMod
 
 
 def table_top_z(model: mujoco.MjModel, data: mujoco.MjData) -> float:
-    """World z [m] of the table's top surface (needs ``mj_forward`` or ``mj_step`` first)."""
+    """World z [m] of the centre of the table's top surface (needs ``mj_forward`` or ``mj_step`` first)."""
     table = model.geom(TABLE_GEOM).id
-    return float(data.geom_xpos[table][2] + model.geom_size[table][2])
+    return float(data.geom_xpos[table][2] + data.geom_xmat[table].reshape(3, 3)[2, 2] * model.geom_size[table][2])
+
+
+def table_normal(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """(3,) unit normal of the table's top surface, world axes, pointing up (``[0, 0, 1]`` unless tilted)."""
+    return data.geom_xmat[model.geom(TABLE_GEOM).id].reshape(3, 3)[:, 2].copy()
+
+
+def surface_z_at(model: mujoco.MjModel, data: mujoco.MjData, xy_world) -> float:
+    """World z [m] of the table's top surface above the world point ``xy_world`` (2,) [m] (tilted tables too)."""
+    table = model.geom(TABLE_GEOM).id
+    normal = table_normal(model, data)
+    top_center = data.geom_xpos[table] + normal * model.geom_size[table][2]
+    dx, dy = np.asarray(xy_world, dtype=float)[:2] - top_center[:2]
+    return float(top_center[2] - (normal[0] * dx + normal[1] * dy) / normal[2])
 
 
 def tip_radius(model: mujoco.MjModel) -> float:
-    """Radius [m] of the probe's spherical tip."""
-    return float(model.geom_size[model.geom(TIP_GEOM).id][0])
+    """Radius [m] of the probe's spherical tip (of each foot, for the flat tool)."""
+    name = FOOT_GEOMS[0] if is_flat_tool(model) else TIP_GEOM
+    return float(model.geom_size[model.geom(name).id][0])
 
 
 def contact_height(model: mujoco.MjModel, data: mujoco.MjData) -> float:
@@ -155,21 +217,49 @@ def tip_contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.nd
     Pushing down on the table gives a negative z component. This is MuJoCo's
     constraint force (``mj_contactForce``), not a sensor reading.
     """
-    tip, table = model.geom(TIP_GEOM).id, model.geom(TABLE_GEOM).id
-    f_on_table_world = np.zeros(3)
-    count = 0
+    forces, _, _ = tool_contacts(model, data)
+    return forces.sum(axis=0), len(forces)
+
+
+def tool_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ground truth per contact between the tool (geoms of ``end_effector``) and the table, in ``data.contact`` order.
+
+    Returns ``forces`` (n, 3) [N], the force each contact's tool geom applies
+    on the table, world axes; ``points`` (n, 3) [m], where it acts (MuJoCo's
+    contact position, world); ``geoms`` (n,), the tool geom of each contact.
+    """
+    table = model.geom(TABLE_GEOM).id
+    ee = model.body(EE_BODY).id
+    forces, points, geoms = [], [], []
     wrench_contact = np.zeros(6)
     for i in range(data.ncon):
         contact = data.contact[i]
-        if {contact.geom1, contact.geom2} != {tip, table}:
+        geom1, geom2 = int(contact.geom1), int(contact.geom2)
+        if table not in (geom1, geom2):
+            continue
+        tool_geom = geom2 if geom1 == table else geom1
+        if model.geom_bodyid[tool_geom] != ee:
             continue
         mujoco.mj_contactForce(model, data, i, wrench_contact)
         # mj_contactForce is in the contact frame (rows of contact.frame, normal first);
-        # it is the force geom1 exerts on geom2.
+        # it is the force geom1 exerts on geom2. The collider orders the pair by geom type.
         f_on_geom2_world = contact.frame.reshape(3, 3).T @ wrench_contact[:3]
-        f_on_table_world += f_on_geom2_world if contact.geom2 == table else -f_on_geom2_world
-        count += 1
-    return f_on_table_world, count
+        forces.append(f_on_geom2_world if geom2 == table else -f_on_geom2_world)
+        points.append(contact.pos.copy())
+        geoms.append(tool_geom)
+    if not forces:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=int)
+    return np.array(forces), np.array(points), np.array(geoms, dtype=int)
+
+
+def foot_forces(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """Ground truth (4, 3) [N]: the force each foot of the flat tool applies on the table, world axes, in
+    ``FOOT_GEOMS`` order; a row of zeros for a foot off the table."""
+    forces, _, geoms = tool_contacts(model, data)
+    per_foot = np.zeros((len(FOOT_GEOMS), 3))
+    for k, name in enumerate(FOOT_GEOMS):
+        per_foot[k] = forces[geoms == model.geom(name).id].sum(axis=0)
+    return per_foot
 
 
 def apply_wrench(
