@@ -58,6 +58,7 @@ class SceneVariant:
     table_shift: tuple[float, float] | None = None  # [m] table moved along world x, y
     joint_frictionloss: float | tuple[float, ...] | None = None  # [N·m] dry friction on every joint (or (7,))
     joint_damping: float | tuple[float, ...] | None = None  # [N·m·s/rad] viscous damping on every joint (or (7,))
+    sensors_off: bool = False  # the F/T sensor reads zeros (sensors disabled; the physics is unchanged)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -112,6 +113,8 @@ def load_model(variant: SceneVariant | dict | None = None) -> mujoco.MjModel:
                     spec.joint(joint).damping = [float(v), *spec.joint(joint).damping[1:]]
                 else:
                     setattr(spec.joint(joint), name, float(v))
+    if variant.sensors_off:
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
     model = spec.compile()
     if variant.probe_mass is not None:
         _scale_probe_mass(spec, model, variant.probe_mass)

@@ -23,7 +23,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from forcelab import scene
+from forcelab import contact_metrics, scene
 
 _MJ_STEP = mujoco.mj_step  # the real one, kept before anyone wraps it
 
@@ -83,6 +83,9 @@ class Trace:
     n_contacts: np.ndarray  # (N,) tip-table contacts
     ctrl: np.ndarray  # (N, nu) [N·m] torques applied during the step (after MuJoCo's clamping to ctrlrange)
     ctrl_requested: np.ndarray  # (N, nu) [N·m] what the controller wrote into data.ctrl
+    # the flat tool only (arm-flat-tool.xml; None otherwise):
+    foot_forces: np.ndarray | None = None  # (N, 4) [N] each foot's normal force on the table (positive), foot1..4
+    contact_cop: np.ndarray | None = None  # (N, 2) [m] true CoP, world x, y from the end_effector origin
 
     def __len__(self) -> int:
         return len(self.time)
@@ -138,6 +141,8 @@ class Recorder:
         self.fault: str | None = None
         self.bounds = torque_bounds(model)
         self._limited = model.actuator_ctrllimited.astype(bool)
+        self.flat_tool = scene.is_flat_tool(model)
+        self.feet_rows: list[tuple[np.ndarray, np.ndarray]] = []
 
     def check(self, ctrl_requested: np.ndarray) -> str | None:
         """Record the command; the safety rule's reason to stop before stepping with it, or None."""
@@ -151,6 +156,14 @@ class Recorder:
             force, count = scene.tip_contact_force(self.model, data)
         else:
             force, count = np.zeros(3), 0
+        if self.flat_tool:
+            forces, points, _ = scene.tool_contacts(self.model, data)
+            self.feet_rows.append(
+                (
+                    -scene.foot_forces(self.model, data)[:, 2],
+                    contact_metrics.center_of_pressure_truth(forces, points, data.xpos[self.ee]),
+                )
+            )
         self.rows.append(
             (
                 data.time,
@@ -180,7 +193,11 @@ class Recorder:
         time, qpos, tip_pos, tip_quat, force, count, requested = (np.array(column) for column in zip(*self.rows))
         lo, hi = self.model.actuator_ctrlrange.T
         applied = np.where(self._limited, np.clip(requested, lo, hi), requested)  # MuJoCo clamps ctrl the same way
-        return Trace(time, qpos, tip_pos, tip_quat, force, count, applied, requested)
+        trace = Trace(time, qpos, tip_pos, tip_quat, force, count, applied, requested)
+        if self.flat_tool:
+            trace.foot_forces = np.array([row[0] for row in self.feet_rows])
+            trace.contact_cop = np.array([row[1] for row in self.feet_rows])
+        return trace
 
 
 @contextlib.contextmanager

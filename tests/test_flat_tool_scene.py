@@ -193,3 +193,38 @@ def test_joint_friction_variant_adds_dry_friction_on_every_joint_and_nothing_els
     np.testing.assert_array_equal(model.body_mass, core.body_mass)
     damped = scene.load_model(SceneVariant(joint_damping=(1, 1, 1, 1, 0.5, 0.5, 0.5)))
     np.testing.assert_array_equal(damped.dof_damping, [1, 1, 1, 1, 0.5, 0.5, 0.5])
+
+
+def test_sensors_off_variant_reads_zeros_and_leaves_the_physics_alone():
+    """The grader's sensorless scene: the F/T sensor reads nothing, every step is the same as with it on."""
+    runs = {}
+    for off in (False, True):
+        model, data = scene.make_scene(SceneVariant(sensors_off=off, table_top_z=0.451))  # 1 mm into the tip
+        touched = 0
+        for _ in range(200):  # under gravity compensation, pushed up by the table
+            data.ctrl[:] = data.qfrc_bias
+            mujoco.mj_step(model, data)
+            touched += data.ncon
+        runs[off] = data
+        assert touched > 0
+    assert not np.any(runs[True].sensordata) and np.any(runs[False].sensordata)  # [N], [N·m]
+    np.testing.assert_array_equal(runs[True].qpos, runs[False].qpos)
+
+
+def test_a_flat_tool_trace_records_each_foot_and_the_true_cop():
+    from forcelab import sim
+
+    model, data = scene.make_scene(SceneVariant(asset=FLAT_TOOL_ASSET, table_top_z=0.456))  # 1 mm into the feet
+    recorder = sim.Recorder(model, data)
+    with sim.recording(model, data, recorder):
+        for _ in range(100):
+            data.ctrl[:] = data.qfrc_bias
+            mujoco.mj_step(model, data)
+    trace = recorder.trace()
+    assert trace.foot_forces.shape == (100, 4) and trace.contact_cop.shape == (100, 2)
+    np.testing.assert_allclose(trace.foot_forces.sum(axis=1), trace.normal_force, atol=1e-9)
+    touching = trace.normal_force > 0
+    assert touching.any(), "the table raised into the tool: some feet touch"
+    # the true CoP lies inside the square of the feet that touch
+    assert np.all(np.abs(trace.contact_cop[touching]) <= FOOT_HALF_SPACING + 1e-3)
+    assert sim.Recorder(*scene.make_scene()).flat_tool is False

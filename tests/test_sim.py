@@ -29,6 +29,8 @@ def assert_traces_identical(a: sim.Trace, b: sim.Trace) -> None:
     assert len(a) == len(b), f"{len(a)} rows recorded, {len(b)} replayed"
     for field in dataclasses.fields(sim.Trace):
         recorded, replayed = getattr(a, field.name), getattr(b, field.name)
+        if recorded is None and replayed is None:  # a flat-tool field, on the core scene
+            continue
         assert recorded.shape == replayed.shape, field.name
         assert np.array_equal(recorded, replayed), f"trace.{field.name} differs between the run and its replay"
 
