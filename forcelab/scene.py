@@ -20,7 +20,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-ASSET_DIR = Path(os.environ.get("FORCELAB_ASSETS", Path(__file__).resolve().parent.parent / "assets"))
+# The scenes: in the repository's assets/, or, in the student's install (the forcelab-student wheel), in the package.
+_PACKAGED_ASSETS = Path(__file__).resolve().parent / "assets"
+ASSET_DIR = Path(
+    os.environ.get("FORCELAB_ASSETS")
+    or (_PACKAGED_ASSETS if _PACKAGED_ASSETS.is_dir() else Path(__file__).resolve().parent.parent / "assets")
+)
 SCENE_ASSET = "arm-contact-table.xml"  # the core lab's scene: a probe with a spherical tip
 FLAT_TOOL_ASSET = "arm-flat-tool.xml"  # the extensions' scene: a flat tool on four spherical feet
 SCENE_XML = ASSET_DIR / SCENE_ASSET

@@ -2,7 +2,8 @@
 
 forcelab grade PATH [--json]        grade one submission (notebook, folder of notebooks, or code files)
 forcelab autograde [-j N]           grade a whole class in an nbgrader course directory
-forcelab release                    generate the student version (and solutions/) from the instructor notebooks
+forcelab release                    generate the student version (and solutions/) from the instructor notebooks,
+                                    and the student bundle (notebooks + student-side wheel) in bundle/ASSIGNMENT
 forcelab check-release              fail if the committed release or solutions/ differ from a fresh generation
 forcelab validate                   the instructor notebooks must score 100, the blank release 0
 forcelab example-class [DEST]       the main job: a bundled example class, released, submitted, collected,
@@ -100,6 +101,10 @@ def cmd_release(args) -> int:
         _err(f"forcelab release: {error}")
         return 2
     print(f"released {release_dir}" + (f"; solutions in {solutions}" if solutions else ""))
+    from grader import bundle
+
+    bundle_dir = bundle.build(course_root, args.assignment)
+    print(f"the student bundle (release notebooks + the student-side library): {bundle_dir} and {bundle_dir}.zip")
     return cmd_check_release(args)
 
 

@@ -49,3 +49,11 @@ def reference_lab(solutions_on_path) -> Lab:
 
 # nbgrader runs the `alembic` program of its environment: make this Python's bin directory visible.
 os.environ["PATH"] = str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
+
+
+@pytest.fixture(scope="session")
+def student_environment(tmp_path_factory):
+    """The student bundle of the committed release, installed alone in a fresh venv (see tests/student_env.py)."""
+    from student_env import make_student_environment
+
+    return make_student_environment(tmp_path_factory.mktemp("student-machine"))

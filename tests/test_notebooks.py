@@ -154,18 +154,23 @@ class Run:
 IS_NOT_IMPLEMENTED = "import sys as _sys\nprint(isinstance(getattr(_sys, 'last_value', None), NotImplementedError))"
 
 
-def run_notebook(path: Path) -> Run:
-    """Execute the notebook at ``path`` (the kernel's cwd is its folder) until its first error."""
+def run_notebook(path: Path, student=None) -> Run:
+    """Execute the notebook at ``path`` (the kernel's cwd is its folder) until its first error.
+
+    ``student``: a :class:`student_env.StudentEnvironment` whose Python runs the kernel (default: this one's).
+    """
     notebook = nbformat.read(path, as_version=4)
     run = Run(path.name, notebook)
+    on_student = {"km": student.kernel_manager()} if student is not None else {}
     client = NotebookClient(
         notebook,
-        kernel_name="python3",
+        kernel_name=on_student["km"].kernel_name if student is not None else "python3",
         timeout=SECONDS_PER_CELL,
         resources={"metadata": {"path": str(path.parent)}},
+        **on_student,
     )
     start = time.perf_counter()
-    with client.setup_kernel():
+    with client.setup_kernel(**({"env": student.environment()} if student is not None else {})):
         for index, cell in enumerate(notebook.cells):
             if cell.cell_type != "code":
                 continue
@@ -190,12 +195,12 @@ def run_notebook(path: Path) -> Run:
     return run
 
 
-def run_in_order(folder: Path) -> dict[str, Run]:
+def run_in_order(folder: Path, student=None) -> dict[str, Run]:
     """Run the lab's notebooks found in ``folder`` in notebook order (later ones import the earlier ones' code)."""
     runs = {}
     for name in NOTEBOOKS:
         if (folder / name).exists():
-            runs[name] = run_notebook(folder / name)
+            runs[name] = run_notebook(folder / name, student)
             print(f"{folder.name}/{name}: {runs[name].seconds:6.1f} s, {runs[name].where()}")
     return runs
 
@@ -334,11 +339,27 @@ def test_instructor_notebook_runs_headless_without_errors_within_its_time(source
 
 
 @pytest.fixture(scope="module")
-def release_runs(tmp_path_factory) -> dict[str, Run]:
-    """The six release notebooks as handed out (every stub still in), run in order in a temporary copy."""
-    folder = tmp_path_factory.mktemp("release") / ASSIGNMENT
-    shutil.copytree(RELEASE, folder)
-    return run_in_order(folder)
+def release_runs(student_environment) -> dict[str, Run]:
+    """The six release notebooks as handed out (every stub still in), run in order where students run them.
+
+    That is a copy of the student bundle's notebooks, on a kernel of the student's venv: the bundle
+    installed alone, which cannot see the repository (tests/test_student_bundle.py).
+    """
+    folder = student_environment.home / "release-run" / ASSIGNMENT
+    shutil.copytree(student_environment.bundle_dir / ASSIGNMENT, folder)
+    return run_in_order(folder, student_environment)
+
+
+def test_the_release_runs_on_the_student_venvs_kernel_with_the_bundles_forcelab(student_environment, tmp_path):
+    probe = nbformat.v4.new_notebook(
+        cells=[nbformat.v4.new_code_cell("import sys, forcelab\nprint(sys.executable)\nprint(forcelab.__file__)")]
+    )
+    nbformat.write(probe, tmp_path / "probe.ipynb")
+    run = run_notebook(tmp_path / "probe.ipynb", student_environment)
+    assert run.failed_cell is None, run.where()
+    executable, forcelab_file = run.notebook.cells[0].outputs[0]["text"].split()
+    assert executable == str(student_environment.python)
+    assert forcelab_file.startswith(str(student_environment.venv)), forcelab_file
 
 
 @pytest.fixture(scope="module")

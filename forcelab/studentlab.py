@@ -1,0 +1,115 @@
+"""The student's JupyterLab: the student's nbgrader tools only, and no error dialogs.
+
+    forcelab-lab [FOLDER] [JUPYTER LAB OPTIONS ...]
+
+starts JupyterLab on FOLDER (default: here) with nbgrader's **Validate**
+button, and without the instructor's tools (Formgrader, Create Assignment).
+The Assignment List and Course List are shown only where the course's
+exchange folder exists (nbgrader's ``Exchange.root``, read from the
+``nbgrader_config.py`` files nbgrader itself reads); elsewhere they are
+hidden, instead of opening on "exchange directory does not exist" errors.
+
+It changes none of the student's own Jupyter settings: it writes its
+settings into a folder of its own (``~/.forcelab/student-lab``, or
+``$FORCELAB_LAB_CONFIG``) and puts that folder first on
+``JUPYTER_CONFIG_PATH`` for this JupyterLab only.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+NBGRADER_LAB = "@jupyter/nbgrader"
+NBGRADER_SERVER = "nbgrader.server_extensions"
+INSTRUCTOR_TOOLS = ("formgrader", "create-assignment")  # lab plugins of nbgrader a student never needs
+EXCHANGE_TOOLS = ("assignment-list", "course-list")  # they need an exchange folder
+SERVER_EXTENSIONS = {  # nbgrader's server extensions, by the lab plugin that uses them
+    "formgrader": "formgrader",
+    "assignment-list": "assignment_list",
+    "course-list": "course_list",
+}
+DEFAULT_EXCHANGE = "/srv/nbgrader/exchange"  # nbgrader's default Exchange.root
+
+
+def config_folder() -> Path:
+    return Path(os.environ.get("FORCELAB_LAB_CONFIG") or Path.home() / ".forcelab" / "student-lab")
+
+
+def exchange_root(folder: Path) -> Path:
+    """The exchange folder nbgrader would use from ``folder``: ``Exchange.root`` of its config files, or its default.
+
+    nbgrader reads ``nbgrader_config.py`` from each Jupyter config folder and from the working folder;
+    the last one that sets ``Exchange.root`` wins, as in nbgrader. A config file that cannot be read
+    is skipped (it would not give a working exchange either).
+    """
+    from jupyter_core.paths import jupyter_config_path
+    from traitlets.config.loader import PyFileConfigLoader
+
+    root = DEFAULT_EXCHANGE
+    candidates = [*reversed(jupyter_config_path()), str(folder)]
+    for directory in candidates:
+        if not (Path(directory) / "nbgrader_config.py").is_file() or Path(directory) == config_folder():
+            continue
+        try:
+            config = PyFileConfigLoader("nbgrader_config.py", path=directory).load_config()
+        except Exception:  # noqa: BLE001 - an unreadable config gives no exchange
+            continue
+        if "Exchange" in config and "root" in config.Exchange:
+            root = config.Exchange.root
+    return Path(root)
+
+
+def has_exchange(folder: Path) -> bool:
+    """Whether the course's exchange folder is there and usable (nbgrader lists and submits through it)."""
+    root = exchange_root(folder)
+    return root.is_dir() and os.access(root, os.R_OK | os.W_OK | os.X_OK)
+
+
+def hidden_tools(folder: Path) -> list[str]:
+    """The nbgrader lab plugins the student's JupyterLab leaves out."""
+    return list(INSTRUCTOR_TOOLS) + ([] if has_exchange(folder) else list(EXCHANGE_TOOLS))
+
+
+def write_config(folder: Path, destination: Path | None = None) -> Path:
+    """Write the student JupyterLab's settings for ``folder`` into ``destination``; returns it."""
+    destination = Path(destination or config_folder())
+    hidden = hidden_tools(folder)
+    (destination / "labconfig").mkdir(parents=True, exist_ok=True)
+    page_config = {"disabledExtensions": {f"{NBGRADER_LAB}:{plugin}": True for plugin in hidden}}
+    (destination / "labconfig" / "page_config.json").write_text(json.dumps(page_config, indent=1), encoding="utf-8")
+    server = {f"{NBGRADER_SERVER}.{module}": plugin not in hidden for plugin, module in SERVER_EXTENSIONS.items()}
+    server[f"{NBGRADER_SERVER}.validate_assignment"] = True
+    server_config = {"ServerApp": {"jpserver_extensions": server}}
+    (destination / "jupyter_server_config.json").write_text(json.dumps(server_config, indent=1), encoding="utf-8")
+    return destination
+
+
+def environment(config_dir: Path) -> dict:
+    environment = dict(os.environ)
+    previous = environment.get("JUPYTER_CONFIG_PATH")
+    environment["JUPYTER_CONFIG_PATH"] = os.pathsep.join([str(config_dir), *([previous] if previous else [])])
+    return environment
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0
+    folder = Path(argv.pop(0) if argv and not argv[0].startswith("-") else ".").resolve()
+    if not folder.is_dir():
+        print(f"forcelab-lab: {folder} is not a folder", file=sys.stderr)
+        return 2
+    config_dir = write_config(folder)
+    command = [sys.executable, "-m", "jupyterlab", f"--ServerApp.root_dir={folder}", *argv]
+    if os.name == "posix":
+        os.execve(sys.executable, command, environment(config_dir))  # the server takes this process's place
+    return subprocess.call(command, env=environment(config_dir))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
