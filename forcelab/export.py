@@ -34,6 +34,10 @@ NOTEBOOKS = (
     "05_surface_following.ipynb",
     "06_analysis.ipynb",
 )
+# The extension assignment (lab07_extensions): its notebooks export their own modules and import the core ones.
+EXTENSION_MODULES = ("admittance_controller", "variable_impedance")
+EXTENSION_NOTEBOOKS = ("07_admittance_control.ipynb", "08_variable_impedance.ipynb")
+ASSIGNMENT_NOTEBOOKS = {"lab07": NOTEBOOKS, "lab07_extensions": EXTENSION_NOTEBOOKS}
 EXPORT_MARKER = re.compile(r"^\s*#\s*forcelab:\s*export to\s+([A-Za-z_][A-Za-z0-9_]*)\.py\s*$")
 SOLUTION_MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION")
 
@@ -137,7 +141,7 @@ def module_sources(notebook_dir: Path, strip_solution_markers: bool = True) -> d
     """
     notebook_dir = Path(notebook_dir)
     parts: dict[str, list[tuple[str, str]]] = {}
-    for name in NOTEBOOKS:
+    for name in NOTEBOOKS + EXTENSION_NOTEBOOKS:
         path = notebook_dir / name
         if not path.exists():
             continue
@@ -181,7 +185,7 @@ def use_student_code(notebook_dir: str | Path = ".", quiet: bool = False) -> dic
     if str(notebook_dir) not in sys.path:
         sys.path.insert(0, str(notebook_dir))
     importlib.invalidate_caches()
-    for module in MODULES:  # in dependency order, so a reload sees its fresh imports
+    for module in MODULES + EXTENSION_MODULES:  # in dependency order, so a reload sees its fresh imports
         if module in sys.modules and module in written:
             importlib.reload(sys.modules[module])
     if not quiet:

@@ -64,6 +64,7 @@ class SceneVariant:
     joint_frictionloss: float | tuple[float, ...] | None = None  # [N·m] dry friction on every joint (or (7,))
     joint_damping: float | tuple[float, ...] | None = None  # [N·m·s/rad] viscous damping on every joint (or (7,))
     sensors_off: bool = False  # the F/T sensor reads zeros (sensors disabled; the physics is unchanged)
+    table_solref: tuple[float, float] | None = None  # (timeconst [s], dampratio [-]) of every contact with the table
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -73,7 +74,7 @@ class SceneVariant:
         if not values:
             return cls()
         values = dict(values)
-        for key in ("home_offset", "table_tilt", "table_shift", "joint_frictionloss", "joint_damping"):
+        for key in ("home_offset", "table_tilt", "table_shift", "joint_frictionloss", "joint_damping", "table_solref"):
             if isinstance(values.get(key), (list, tuple)):
                 values[key] = tuple(float(v) for v in values[key])
         return cls(**values)
@@ -110,6 +111,10 @@ def load_model(variant: SceneVariant | dict | None = None) -> mujoco.MjModel:
             if TABLE_GEOM in (pair.geomname1, pair.geomname2):
                 f = pair.friction
                 pair.friction = [variant.friction, variant.friction, f[2], f[3], f[4]]
+    if variant.table_solref is not None:  # how stiff the table is (timeconst >= 2 timesteps)
+        for pair in spec.pairs:
+            if TABLE_GEOM in (pair.geomname1, pair.geomname2):
+                pair.solref = [float(v) for v in variant.table_solref]
     for name, value in (("frictionloss", variant.joint_frictionloss), ("damping", variant.joint_damping)):
         if value is not None:
             per_joint = np.broadcast_to(np.asarray(value, dtype=float), (len(JOINTS),))
