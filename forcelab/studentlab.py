@@ -4,6 +4,8 @@
 
 starts JupyterLab on FOLDER (default: here) with nbgrader's **Validate**
 button, and without the instructor's tools (Formgrader, Create Assignment).
+The notebooks open clean: their kernel metadata is made this Python's
+first, so that JupyterLab does not mark an untouched notebook unsaved.
 The Assignment List and Course List are shown only where the course's
 exchange folder exists (nbgrader's ``Exchange.root``, read from the
 ``nbgrader_config.py`` files nbgrader itself reads); elsewhere they are
@@ -32,6 +34,7 @@ SERVER_EXTENSIONS = {  # nbgrader's server extensions, by the lab plugin that us
     "assignment-list": "assignment_list",
     "course-list": "course_list",
 }
+QUIET = ("@jupyterlab/apputils-extension:announcements",)  # "get notified about Jupyter news?" (needs a network)
 DEFAULT_EXCHANGE = "/srv/nbgrader/exchange"  # nbgrader's default Exchange.root
 
 
@@ -70,8 +73,32 @@ def has_exchange(folder: Path) -> bool:
 
 
 def hidden_tools(folder: Path) -> list[str]:
-    """The nbgrader lab plugins the student's JupyterLab leaves out."""
-    return list(INSTRUCTOR_TOOLS) + ([] if has_exchange(folder) else list(EXCHANGE_TOOLS))
+    """The nbgrader lab plugins the student's JupyterLab leaves out (without an exchange, its menu is empty too)."""
+    return list(INSTRUCTOR_TOOLS) + ([] if has_exchange(folder) else [*EXCHANGE_TOOLS, "menu"])
+
+
+def open_clean(folder: Path) -> list[Path]:
+    """Give the notebooks in ``folder`` this Python's ``language_info``; returns the notebooks changed.
+
+    JupyterLab writes the kernel's language_info (with its exact Python version) into a notebook as
+    soon as the kernel starts, which marks a notebook that nobody touched as unsaved. Only that
+    metadata is changed, as JupyterLab's own save would.
+    """
+    import nbformat
+    from ipykernel.ipkernel import IPythonKernel
+
+    language_info = json.loads(json.dumps(IPythonKernel.language_info))
+    changed = []
+    for path in sorted(Path(folder).glob("*.ipynb")):
+        try:
+            notebook = nbformat.read(path, as_version=4)
+        except Exception:  # noqa: BLE001 - JupyterLab shows an unreadable notebook's own error
+            continue
+        if notebook.metadata.get("language_info") != language_info:
+            notebook.metadata["language_info"] = language_info
+            nbformat.write(notebook, path)
+            changed.append(path)
+    return changed
 
 
 def write_config(folder: Path, destination: Path | None = None) -> Path:
@@ -79,7 +106,9 @@ def write_config(folder: Path, destination: Path | None = None) -> Path:
     destination = Path(destination or config_folder())
     hidden = hidden_tools(folder)
     (destination / "labconfig").mkdir(parents=True, exist_ok=True)
-    page_config = {"disabledExtensions": {f"{NBGRADER_LAB}:{plugin}": True for plugin in hidden}}
+    disabled = {f"{NBGRADER_LAB}:{plugin}": True for plugin in hidden}
+    disabled.update({plugin: True for plugin in QUIET})
+    page_config = {"disabledExtensions": disabled}
     (destination / "labconfig" / "page_config.json").write_text(json.dumps(page_config, indent=1), encoding="utf-8")
     server = {f"{NBGRADER_SERVER}.{module}": plugin not in hidden for plugin, module in SERVER_EXTENSIONS.items()}
     server[f"{NBGRADER_SERVER}.validate_assignment"] = True
@@ -105,6 +134,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"forcelab-lab: {folder} is not a folder", file=sys.stderr)
         return 2
     config_dir = write_config(folder)
+    open_clean(folder)
+    for sub in sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        open_clean(sub)  # FOLDER may be the bundle, with the assignment's notebooks one level down
     command = [sys.executable, "-m", "jupyterlab", f"--ServerApp.root_dir={folder}", *argv]
     if os.name == "posix":
         os.execve(sys.executable, command, environment(config_dir))  # the server takes this process's place
