@@ -624,6 +624,10 @@ KINDS = {
 
 def make(spec: dict) -> Experiment:
     """Rebuild an experiment from :meth:`Experiment.spec`."""
+    if spec["kind"] not in KINDS:  # the extensions' experiments (notebooks 09 and 10)
+        from forcelab import estimation_contact
+
+        return estimation_contact.make(spec)
     cls = KINDS[spec["kind"]]
     params = dict(spec.get("params") or {})
     for name in ("gains", "start_offset", "center_offset", "tip_force", "tip_torque"):

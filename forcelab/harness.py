@@ -30,7 +30,13 @@ import numpy as np
 
 from forcelab import confine, experiments, scene, sim, wire
 
-MODULE_ORDER = ("impedance_controller", "force_controller", "surface_following")
+MODULE_ORDER = (
+    "impedance_controller",
+    "force_controller",
+    "surface_following",
+    "force_estimation",  # lab07_extensions, notebook 09
+    "multi_contact",  # lab07_extensions, notebook 10
+)
 MAX_RETURNED_VALUES = 2_000_000  # floats a returned history may hold before it is dropped
 CELL_TIME_LIMIT = 10.0  # [s] a cell of top-level code that runs longer is interrupted and skipped
 
@@ -294,8 +300,11 @@ class Harness:
         error = None
         returned = None
         try:
+            lab = (
+                experiment.lab_class.from_namespace(self.namespace) if hasattr(experiment, "lab_class") else self.lab()
+            )
             with sim.recording(model, data, recorder, experiment.max_steps):
-                returned = experiment.drive(self.lab(), model, data)
+                returned = experiment.drive(lab, model, data)
         except sim.TorqueLimitFault:
             pass  # the grader finds the fault in its own replay of the commands
         except BaseException as caught:  # noqa: BLE001 - includes SystemExit and KeyboardInterrupt from student code

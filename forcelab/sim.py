@@ -86,6 +86,8 @@ class Trace:
     # the flat tool only (arm-flat-tool.xml; None otherwise):
     foot_forces: np.ndarray | None = None  # (N, 4) [N] each foot's normal force on the table (positive), foot1..4
     contact_cop: np.ndarray | None = None  # (N, 2) [m] true CoP, world x, y from the end_effector origin
+    foot_force_world: np.ndarray | None = None  # (N, 4, 3) [N] each foot's force on the table, world (0: off)
+    foot_point_world: np.ndarray | None = None  # (N, 4, 3) [m] where it acts (MuJoCo's contact position; 0: off)
 
     def __len__(self) -> int:
         return len(self.time)
@@ -142,6 +144,7 @@ class Recorder:
         self.bounds = torque_bounds(model)
         self._limited = model.actuator_ctrllimited.astype(bool)
         self.flat_tool = scene.is_flat_tool(model)
+        self._feet = [model.geom(name).id for name in scene.FOOT_GEOMS] if self.flat_tool else []
         self.feet_rows: list[tuple[np.ndarray, np.ndarray]] = []
 
     def check(self, ctrl_requested: np.ndarray) -> str | None:
@@ -157,13 +160,13 @@ class Recorder:
         else:
             force, count = np.zeros(3), 0
         if self.flat_tool:
-            forces, points, _ = scene.tool_contacts(self.model, data)
-            self.feet_rows.append(
-                (
-                    -scene.foot_forces(self.model, data)[:, 2],
-                    contact_metrics.center_of_pressure_truth(forces, points, data.xpos[self.ee]),
-                )
-            )
+            forces, points, geoms = scene.tool_contacts(self.model, data)
+            per_foot_force, per_foot_point = np.zeros((len(self._feet), 3)), np.zeros((len(self._feet), 3))
+            for force_world, point_world, geom in zip(forces, points, geoms):
+                per_foot_force[self._feet.index(geom)] += force_world
+                per_foot_point[self._feet.index(geom)] = point_world
+            cop = contact_metrics.center_of_pressure_truth(forces, points, data.xpos[self.ee])
+            self.feet_rows.append((per_foot_force, per_foot_point, cop))
         self.rows.append(
             (
                 data.time,
@@ -195,8 +198,10 @@ class Recorder:
         applied = np.where(self._limited, np.clip(requested, lo, hi), requested)  # MuJoCo clamps ctrl the same way
         trace = Trace(time, qpos, tip_pos, tip_quat, force, count, applied, requested)
         if self.flat_tool:
-            trace.foot_forces = np.array([row[0] for row in self.feet_rows])
-            trace.contact_cop = np.array([row[1] for row in self.feet_rows])
+            trace.foot_force_world = np.array([row[0] for row in self.feet_rows]).reshape(-1, len(self._feet), 3)
+            trace.foot_point_world = np.array([row[1] for row in self.feet_rows]).reshape(-1, len(self._feet), 3)
+            trace.contact_cop = np.array([row[2] for row in self.feet_rows]).reshape(-1, 2)
+            trace.foot_forces = -trace.foot_force_world[:, :, 2]
         return trace
 
 

@@ -221,7 +221,10 @@ class Context:
         if len(replayed.trace) < 2:
             why = replayed.fault or last_line(answer.get("error") or "") or "no mujoco.mj_step(model, data) was called"
             raise StudentError(f"your code did not run the simulation ({why})")
-        figures = experiment.measure(replayed.trace, model, data)
+        if getattr(experiment, "measures_returned", False):  # figures about what the student's code reported
+            figures = experiment.measure(replayed.trace, model, data, answer.get("returned"))
+        else:
+            figures = experiment.measure(replayed.trace, model, data)
         return Run(
             experiment,
             figures,

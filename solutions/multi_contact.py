@@ -64,10 +64,11 @@ class MultiContactController(ForceController):
     In contact, task axes [x, y, z, rx, ry, rz] (world, at the tool centre):
     x, y and rz stay pose-controlled; z is PI force control (as in notebook 04);
     rx, ry have no stiffness (the tool settles flat on a table that is not
-    quite level) and PI torque control instead, to the torque about the tool
-    centre that puts the CoP at ``cop_des``: t_x = c_y f_z - h f_y,
-    t_y = h f_x - c_x f_z, with f the measured force and h the contact plane's
-    height below the tool centre (-foot radius).
+    quite level) and regulate the CoP instead: the CoP measured from the
+    sensor's wrench (``center_of_pressure``) is driven to ``cop_des`` by the
+    torque about the tool centre that puts it there (t_x = c_y f_z - h f_y,
+    t_y = h f_x - c_x f_z, f the measured force, h = -foot radius the contact
+    plane's height) plus PI on the CoP error turned into torque the same way.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, ee_body_id: int, sensor_id: int):
@@ -132,7 +133,8 @@ class MultiContactController(ForceController):
             self.force_integral[2] = np.clip(self.force_integral[2] + force_error * dt, -limit, limit)
             F_cmd[2] = F_des[2] + self.K_f * force_error + self.K_i * self.force_integral[2] - self.D_f * xdot[2]
             t_des = self.cop_torque(F_measured[:3], cop_des)
-            t_error = t_des - F_measured[3:5]
+            cop_measured = center_of_pressure(F_measured, -self.foot_radius)  # [m] from the sensor's wrench
+            t_error = t_des - self.cop_torque(F_measured[:3], cop_measured)  # the CoP error, as torque [N·m]
             t_limit = self.torque_integral_limit / max(self.K_ti, 1e-9)
             self.torque_integral = np.clip(self.torque_integral + t_error * dt, -t_limit, t_limit)
             F_cmd[3:5] = t_des + self.K_t * t_error + self.K_ti * self.torque_integral - self.D_rot * xdot[3:5]

@@ -1,0 +1,194 @@
+"""Multi-point contact (extension 10, 25 points): a flat tool on four feet, pressed on a table that is not level.
+
+Ground truth comes from the grader's replay on ``arm-flat-tool.xml``: each
+foot's contact force (``mj_contactForce``, rotated to world, sign per
+contact) and point, their total and the true centre of pressure; never the
+student's sensor reading.
+
+The family of valid answers: contact forces in any contact order and with or
+without zero-force contacts (each is matched to the true contact nearest its
+point); the CoP from the sensor's wrench by any correct solution of
+p x f = t on the contact plane; and any controller that regulates the total
+normal force and puts the CoP where asked, whether it regulates the torque
+about the tool centre, the CoP itself, or lets a low rotational stiffness
+settle the tool flat and shifts the CoP with a torque offset, with its own
+gains, approach and clipping.
+
+Why the thresholds are where they are (the reference's figures in brackets;
+benchmarks/extensions_estimation_contact.py):
+* ``contact_forces`` within 1 % of MuJoCo's per contact and in sum [0 %]; left in
+  the contact frame the normal force sits in x and the sum is off by ~100 %;
+* contact points within 1 mm [0]; the CoP of given wrenches within 0.5 mm [0]:
+  the torque's sign flipped puts it on the other side (off by twice its distance);
+* the hidden tables are never quite level (the issue's variants tilt them by up to
+  4°): pressing 20 N, from 0.5 s after four feet first touch, all four keep touching
+  >= 99 % of the time [100 %], total normal force within 5 % of 20 N [0.0 %], CoP
+  within 2 mm of its target at the centre (1° tilt) and 1 cm off it (1.5-2°)
+  [< 0.01 mm];
+* on a table tilted by up to 3.5° and moved (hidden): from 0.5 s after four feet
+  first touch, all four kept >= 99 % [100 %], largest over smallest foot force
+  below 1.25 [1.02], total within 5 % and CoP within 2 mm [< 0.01 mm]. Without
+  rotational compliance the tool rocks on two feet (a ratio of infinity).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcelab import estimation_contact as ec
+from grader.runner import Outcome, StudentError, check, fmt, history_problem
+
+CHECKS: list = []
+CONTACT_FORCE_TOLERANCE = 0.01  # [-] of the largest contact force
+POINT_TOLERANCE = 1e-3  # [m]
+COP_FUNCTION_TOLERANCE = 5e-4  # [m]
+KEPT_MIN = 0.99  # [-]
+FORCE_TOLERANCE = 0.05  # [-] of 20 N
+COP_TOLERANCE = 2e-3  # [m]
+FOOT_RATIO_LIMIT = 1.25  # [-]
+READINGS_TABLE = {"table_tilt": (2.0, 1.0)}  # [deg] tangential forces in every contact
+COP_WRENCHES = (  # (wrench the tool applies [N, N·m], torque about the tool centre; contact plane height [m])
+    ((0.0, 0.0, -20.0, 0.0, 0.2, 0.0), -0.005),  # CoP 1 cm along +x
+    ((0.0, 0.0, -20.0, -0.1, 0.0, 0.0), -0.005),  # 5 mm along +y
+    ((1.0, -2.0, -15.0, 0.12, -0.09, 0.01), -0.005),  # with friction
+    ((0.5, 0.5, -10.0, 0.05, 0.02, 0.0), 0.0),  # plane through the reference point
+)
+COP_TARGETS = (  # [m] world x, y from the tool centre, on tables a little off level (hidden)
+    ((0.01, 0.0), {"table_tilt": (1.5, 0.0)}),
+    ((-0.007, 0.008), {"table_tilt": (0.0, -2.0), "table_shift": (-0.02, 0.01)}),
+)
+TILTED_TABLES = ({"table_tilt": (0.0, 3.5), "table_shift": (0.02, -0.03)}, {"table_tilt": (-3.0, 2.0)})
+NEAR_LEVEL = {"table_tilt": (1.0, 0.0)}  # [deg]
+HISTORY_KEYS = ("time", "force_z", "cop", "n_contacts", "foot_forces")
+
+
+def _readings(ctx):
+    ctx.require("contact_forces", "contact_points", "center_of_pressure")
+    experiment = ec.ContactReadings(
+        wrenches=tuple(w for w, _ in COP_WRENCHES), surface_z=tuple(z for _, z in COP_WRENCHES), variant=READINGS_TABLE
+    )
+    run = ctx.run(experiment)
+    if run.failure():
+        raise StudentError(run.failure())
+    if not run.figures.get("returned"):
+        raise StudentError(
+            "contact_forces and contact_points must return (n, 3) arrays with the same n, one row per contact"
+        )
+    return run.figures
+
+
+@check("contact_forces: each foot's force on the table, world axes", 5, CHECKS)
+def contact_forces(ctx) -> Outcome:
+    f = _readings(ctx)
+    ok = f["force_error"] <= CONTACT_FORCE_TOLERANCE and f["total_error"] <= CONTACT_FORCE_TOLERANCE
+    hint = "" if ok else " (mj_contactForce is in the contact frame: rotate with contact.frame.T, normal first)"
+    return Outcome(
+        float(ok),
+        f"on a tilted table held by the lab's holder, your contact forces were off by {f['force_error']:.1%} "
+        f"(worst contact) and their sum by {f['total_error']:.1%} of the largest contact force, against MuJoCo's; "
+        f"{CONTACT_FORCE_TOLERANCE:.0%} allowed{hint}",
+    )
+
+
+@check("contact_points: where each contact acts", 1, CHECKS)
+def contact_points(ctx) -> Outcome:
+    f = _readings(ctx)
+    ok = f["point_error"] <= POINT_TOLERANCE
+    return Outcome(float(ok), f"worst contact point {fmt(f['point_error'] * 1e3, 'mm')} from MuJoCo's "
+                              f"(±{POINT_TOLERANCE * 1e3:g} mm)")  # fmt: skip
+
+
+@check("center_of_pressure from the sensor's wrench", 4, CHECKS)
+def center_of_pressure(ctx) -> Outcome:
+    f = _readings(ctx)
+    ok = f["cop_error"] <= COP_FUNCTION_TOLERANCE
+    hint = "" if ok else " (a force f at p gives the torque t = p x f about the reference point)"
+    return Outcome(
+        float(ok),
+        f"on {len(COP_WRENCHES)} wrenches your CoP was off by up to {fmt(f['cop_error'] * 1e3, 'mm')} "
+        f"(±{COP_FUNCTION_TOLERANCE * 1e3:g} mm){hint}",
+    )
+
+
+def _press(ctx, experiment, keep=None):
+    ctx.require("MultiContactController")
+    run = ctx.run(experiment, keep)
+    if run.failure():
+        raise StudentError(run.failure())
+    if not run.figures["contact"]:
+        raise StudentError("the tool never touched the table")
+    return run
+
+
+def _press_text(f, target) -> str:
+    return (
+        f"total normal force {fmt(f['total_force'], 'N')} (20 N ± {FORCE_TOLERANCE:.0%}), CoP "
+        f"{fmt(f['cop_error'] * 1e3, 'mm')} from {np.round(np.array(target) * 1e3, 1).tolist()} mm "
+        f"(±{COP_TOLERANCE * 1e3:g} mm)"
+    )
+
+
+def _press_ok(f) -> bool:
+    return f["force_error"] <= FORCE_TOLERANCE and f["cop_error"] <= COP_TOLERANCE
+
+
+@check("CoP at the centre through run_multi_contact (hidden table 1° off level)", 4, CHECKS)
+def level_centre(ctx) -> Outcome:
+    ctx.require("run_multi_contact")
+    run = _press(ctx, ec.FlatToolPress(use_run_function=True, variant=NEAR_LEVEL), keep="level")
+    f = run.figures
+    ok_kept = f["settled_kept"] >= KEPT_MIN
+    history = _history_problem(run)
+    message = (
+        f"all four feet touched {f['settled_kept']:.1%} of the time once settled (≥ {KEPT_MIN:.0%}); "
+        f"{_press_text(f, (0, 0))}{'; ' + history if history else ''}"
+    )
+    return Outcome(0.4 * ok_kept + 0.4 * _press_ok(f) + 0.2 * (not history), message)
+
+
+def _history_problem(run) -> str:
+    problem = history_problem(run, "run_multi_contact", HISTORY_KEYS)
+    if problem:
+        return problem
+    history = run.returned["dict"]
+    feet = np.asarray(history["foot_forces"]["array"], dtype=float)
+    if feet.shape != run.trace.foot_forces.shape:
+        return f"foot_forces has shape {feet.shape}, expected {run.trace.foot_forces.shape} (steps, 4)"
+    scale = max(1.0, float(run.trace.foot_forces.max()))
+    error = float(np.abs(feet - run.trace.foot_forces).max())
+    if error > CONTACT_FORCE_TOLERANCE * scale:
+        return (
+            f"foot_forces is off MuJoCo's normal force per foot (foot1 ... foot4, positive) by up to {fmt(error, 'N')}"
+        )
+    return ""
+
+
+@check("CoP off the centre, tables a little off level (hidden)", 5, CHECKS)
+def cop_offset(ctx) -> Outcome:
+    parts, score = [], 0.0
+    for target, variant in COP_TARGETS:
+        f = _press(ctx, ec.FlatToolPress(cop=target, variant=variant), keep="cop offset").figures
+        ok = _press_ok(f) and f["settled_kept"] >= KEPT_MIN
+        score += ok / len(COP_TARGETS)
+        parts.append(
+            f"table tilted {variant['table_tilt']}°: {_press_text(f, target)}, four feet {f['settled_kept']:.0%} "
+            "of the time once settled"
+        )
+    return Outcome(score, "; ".join(parts))
+
+
+@check("tilted and moved tables (hidden): the tool settles flat", 6, CHECKS)
+def tilted(ctx) -> Outcome:
+    parts, score = [], 0.0
+    for variant in TILTED_TABLES:
+        f = _press(ctx, ec.FlatToolPress(variant=variant), keep="tilted").figures
+        ok_flat = f["settled_kept"] >= KEPT_MIN and f["foot_ratio"] <= FOOT_RATIO_LIMIT
+        score += (0.6 * ok_flat + 0.4 * _press_ok(f)) / len(TILTED_TABLES)
+        ratio = "∞ (a foot off the table)" if not np.isfinite(f["foot_ratio"]) else f"{f['foot_ratio']:.2f}"
+        parts.append(
+            f"table tilted {variant['table_tilt']}°: four feet touching {f['settled_kept']:.0%} of the time once "
+            f"settled (≥ {KEPT_MIN:.0%}), largest / smallest foot force {ratio} (≤ {FOOT_RATIO_LIMIT:g}), "
+            f"{_press_text(f, (0, 0))}"
+        )
+    hint = "" if score >= 1.0 else " (the tool settles flat only if its tilt is compliant in contact)"
+    return Outcome(score, "; ".join(parts) + hint)
