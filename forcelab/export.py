@@ -35,8 +35,13 @@ NOTEBOOKS = (
     "06_analysis.ipynb",
 )
 # The extension assignment (lab07_extensions): its notebooks export their own modules and import the core ones.
-EXTENSION_MODULES = ("admittance_controller", "variable_impedance")
-EXTENSION_NOTEBOOKS = ("07_admittance_control.ipynb", "08_variable_impedance.ipynb")
+EXTENSION_MODULES = ("admittance_controller", "variable_impedance", "force_estimation", "multi_contact")
+EXTENSION_NOTEBOOKS = (
+    "07_admittance_control.ipynb",
+    "08_variable_impedance.ipynb",
+    "09_sensorless_force.ipynb",
+    "10_multi_contact.ipynb",
+)
 ASSIGNMENT_NOTEBOOKS = {"lab07": NOTEBOOKS, "lab07_extensions": EXTENSION_NOTEBOOKS}
 EXPORT_MARKER = re.compile(r"^\s*#\s*forcelab:\s*export to\s+([A-Za-z_][A-Za-z0-9_]*)\.py\s*$")
 SOLUTION_MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION")

@@ -32,7 +32,7 @@ def _notebooks(folder):
 
 
 def test_the_extension_assignment_has_its_notebooks_in_source_and_release():
-    for name in ("07_admittance_control.ipynb", "08_variable_impedance.ipynb"):
+    for name in EXTENSION_NOTEBOOKS:
         assert (SOURCE / name).exists(), f"source/{ASSIGNMENT}/{name} is missing"
         assert (RELEASE / name).exists(), f"release/{ASSIGNMENT}/{name} is missing (run `forcelab release`)"
 
@@ -83,7 +83,7 @@ def release_runs(extension_folder):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["07_admittance_control.ipynb", "08_variable_impedance.ipynb"])
+@pytest.mark.parametrize("name", EXTENSION_NOTEBOOKS)
 def test_extension_instructor_notebook_runs_headless_without_errors_within_its_time(source_runs, name):
     run = source_runs[name]
     assert run.failed_cell is None, run.where()
@@ -91,7 +91,7 @@ def test_extension_instructor_notebook_runs_headless_without_errors_within_its_t
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["07_admittance_control.ipynb", "08_variable_impedance.ipynb"])
+@pytest.mark.parametrize("name", EXTENSION_NOTEBOOKS)
 def test_extension_release_notebook_runs_up_to_its_first_stub_and_stops_there(release_runs, name):
     run = release_runs[name]
     assert_stops_at_a_stub(run, first_solution_cell(run.notebook))
