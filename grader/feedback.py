@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from forcelab import plots, tasks  # noqa: E402
+from grader import feedback_estimation_contact  # noqa: E402
 from grader.rubric import TITLES, CriterionResult  # noqa: E402
 
 
@@ -76,6 +77,7 @@ def criterion_plots(result: CriterionResult) -> list[dict]:
                 band=0.1,
             )
             out.append({"title": label, "png": _png(figure)})
+    out.extend(feedback_estimation_contact.plots_for(result, _png))
     return out
 
 

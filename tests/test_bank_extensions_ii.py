@@ -68,3 +68,16 @@ def test_a_patch_that_no_longer_applies_is_refused():
     broken = bank.Variant("broken", "multi_contact", False, "", (("multi_contact", "no such text", ""),))
     with pytest.raises(ValueError, match="does not apply"):
         bank.modules(broken)
+
+
+@pytest.mark.parametrize("name", ["reference_09", "reference_10"])
+def test_the_feedback_plots_the_runs_each_extension_kept(results, name):
+    import base64
+
+    from grader import feedback
+
+    images = feedback.criterion_plots(results[name])
+    expected = 2 if name == "reference_09" else 3  # regulation + swing; level, CoP offset, tilted
+    assert len(images) == expected, [image["title"] for image in images]
+    for image in images:
+        assert base64.b64decode(image["png"]).startswith(b"\x89PNG"), image["title"]
