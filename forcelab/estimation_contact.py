@@ -25,6 +25,7 @@ import numpy as np
 
 from forcelab import contact_metrics, experiments, metrics, motors, scene, sim, tasks
 from forcelab.experiments import DT
+from forcelab.extensions import ExtensionExperiment, Result  # noqa: F401  (Result: what ``run`` returns)
 
 SENSORLESS = {"sensors_off": True}  # the F/T sensor reads zeros
 NO_TABLE_Z = 0.05  # [m] a table top far below the arm's swing
@@ -67,16 +68,8 @@ class EstimationContactLab:
         return cls.from_namespace(namespace)
 
 
-@dataclasses.dataclass
-class Result:
-    figures: dict[str, float]
-    trace: sim.Trace
-    returned: object
-    fault: str | None = None
-
-
-class Experiment:
-    """Base class: subclasses are dataclasses of their parameters (``duration`` [s] among them)."""
+class Experiment(ExtensionExperiment):
+    """Base class of notebooks 09 and 10's experiments: dataclasses of their parameters, ``duration`` [s] among them."""
 
     kind = "estimation_contact"
     lab_class = EstimationContactLab  # what of the student's code ``drive`` is given
@@ -89,27 +82,6 @@ class Experiment:
     @property
     def planned_steps(self) -> int:
         return int(round(self.duration / DT))
-
-    @property
-    def max_steps(self) -> int:
-        return self.planned_steps + 10
-
-    def drive(self, lab: EstimationContactLab, model, data):
-        raise NotImplementedError
-
-    def measure(self, trace: sim.Trace, model, data, returned=None) -> dict[str, float]:
-        raise NotImplementedError
-
-    def run(self, lab: EstimationContactLab) -> Result:
-        """Drive and measure in this process (the notebooks' and the benchmark's way)."""
-        run = sim.record_run(self.episode, lambda model, data: self.drive(lab, model, data), self.max_steps)
-        model, data = sim.start(self.episode)
-        if run.fault:
-            print(f"{type(self).__name__}: the run was stopped early: {run.fault}")
-        return Result(self.measure(run.trace, model, data, run.returned), run.trace, run.returned, run.fault)
-
-    def spec(self) -> dict:
-        return {"kind": self.kind, "params": dataclasses.asdict(self)}
 
 
 def returned_array(returned, key: str, columns: int | None = None) -> np.ndarray | None:
