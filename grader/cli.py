@@ -46,26 +46,56 @@ def cmd_grade(args) -> int:
     return 0
 
 
-def cmd_autograde(args) -> int:
+def _run_stopped_errors():
+    """What stops a class's run with a message and exit code 2 (nothing graded is lost)."""
+    from grader import course, gradebook_lock, storage
+
+    return (course.CourseError, storage.StorageFull, gradebook_lock.GradebookLocked)
+
+
+def _gradebook_wait(args) -> float:
     from grader import course
 
+    return course.GRADEBOOK_WAIT if args.gradebook_wait is None else args.gradebook_wait
+
+
+def cmd_autograde(args) -> int:
+    from grader import course, lifetime
+
     try:
-        result = course.autograde(
-            Path(args.course),
-            args.assignment,
-            args.jobs,
-            args.student or None,
-            feedback=not args.no_feedback,
-            export_grades=not args.no_export,
-            wait=not args.no_wait,
-            log=_err,
-        )
-    except course.CourseError as error:
-        _err(f"forcelab autograde: {error}")
+        with lifetime.interruptible():
+            result = course.autograde(
+                Path(args.course),
+                args.assignment,
+                args.jobs,
+                args.student or None,
+                feedback=not args.no_feedback,
+                export_grades=not args.no_export,
+                wait=not args.no_wait,
+                log=_err,
+                gradebook_wait=_gradebook_wait(args),
+            )
+    except lifetime.Interrupted as stop:
+        _err(f"\n{stop.message()}")
+        return lifetime.INTERRUPTED_EXIT_CODE
+    except _run_stopped_errors() as error:
+        _err(f"\nforcelab autograde: {error}")
         return 2
     print_class_table(Path(args.course), args.assignment)
+    return _report_failures(result)
+
+
+def _report_failures(result: dict) -> int:
+    """Each student's problem on stderr; 1 if a student is not in the gradebook (the next run grades them)."""
     for student, why in sorted(result["failed"].items()):
         _err(f"  {student}: {why}")
+    missing = result.get("not_graded", [])
+    if missing:
+        _err(
+            f"{len(missing)} of the submissions are not in the gradebook: {', '.join(missing)} "
+            "(see above; run the same command again once that is fixed)"
+        )
+        return 1
     return 0
 
 
@@ -140,11 +170,26 @@ def cmd_validate(args) -> int:
 
 
 def cmd_example_class(args) -> int:
-    from grader import course, example_class
+    from grader import course, example_class, lifetime
 
     destination = Path(args.dest).resolve()
-    example_class.build(destination, log=_err)
-    result = course.autograde(destination, course.ASSIGNMENT, args.jobs, log=_err)
+    try:
+        with lifetime.interruptible():
+            try:
+                example_class.build(destination, log=_err, jobs=args.jobs)
+            except lifetime.Interrupted:
+                _err("\ninterrupted while building the example class: run the same command again (it starts afresh)")
+                return lifetime.INTERRUPTED_EXIT_CODE
+            result = course.autograde(
+                destination, course.ASSIGNMENT, args.jobs, log=_err, gradebook_wait=_gradebook_wait(args)
+            )
+    except lifetime.Interrupted as stop:
+        _err(f"\n{stop.message()}")
+        _err(f"(to resume: forcelab autograde --course {destination})")
+        return lifetime.INTERRUPTED_EXIT_CODE
+    except _run_stopped_errors() as error:
+        _err(f"\nforcelab example-class: {error}")
+        return 2
     print()
     print(
         f"Example class in {destination}: gradebook {destination / 'gradebook.db'}, grades {result['csv']}, "
@@ -158,9 +203,31 @@ def cmd_example_class(args) -> int:
         _err(f"gradebook and grade records disagree: {mismatched}")
         return 1
     print(f"nbgrader's gradebook holds the same totals for all {len(csv_scores)} students")
-    for student, why in sorted(result["failed"].items()):
-        _err(f"  {student}: {why}")
-    return 0
+    return _report_failures(result)
+
+
+def _workers(text: str) -> int:
+    """``-j``: a whole number of grading workers, at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number of workers, at least 1, not {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(
+            f"must be at least 1, not {value} (the number of grading processes; this machine has "
+            f"{os.cpu_count() or 1} cores)"
+        )
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, not {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be 0 s or more (and finite), not {text}")
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -192,13 +259,20 @@ def main(argv: list[str] | None = None) -> int:
 
     auto = commands.add_parser("autograde", help="grade a whole class (parallel, resumable)")
     course_args(auto)
-    auto.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1, help="parallel grading workers")
+    auto.add_argument("-j", "--jobs", type=_workers, default=os.cpu_count() or 1, help="parallel grading workers")
     auto.add_argument("--student", action="append", help="only this student (repeatable)")
     auto.add_argument("--no-feedback", action="store_true")
     auto.add_argument("--no-export", action="store_true")
     auto.add_argument(
         "--no-wait", action="store_true", help="refuse instead of waiting if another run holds the course"
     )
+    gradebook_wait = {
+        "type": _seconds,
+        "default": None,
+        "metavar": "SECONDS",
+        "help": "how long to wait for a gradebook another program holds locked (default: one minute)",
+    }
+    auto.add_argument("--gradebook-wait", **gradebook_wait)
     auto.set_defaults(run=cmd_autograde)
 
     for name, function, text in (
@@ -212,12 +286,17 @@ def main(argv: list[str] | None = None) -> int:
 
     example = commands.add_parser("example-class", help="run the whole instructor workflow on a bundled class")
     example.add_argument("dest", nargs="?", default=str(Path(tempfile.gettempdir()) / "forcelab-example-class"))
-    example.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
+    example.add_argument("-j", "--jobs", type=_workers, default=os.cpu_count() or 1)
+    example.add_argument("--gradebook-wait", **gradebook_wait)
     example.set_defaults(run=cmd_example_class)
 
     args = parser.parse_args(argv)
-    with contextlib.suppress(BrokenPipeError):
-        return args.run(args)
+    try:
+        with contextlib.suppress(BrokenPipeError):
+            return args.run(args)
+    except KeyboardInterrupt:  # a Ctrl-C before a command's own handling started (it resumes all the same)
+        _err("\ninterrupted: run the same command again to resume")
+        return 130
     return 0
 
 

@@ -17,7 +17,6 @@ import contextlib
 import csv
 import fcntl
 import json
-import multiprocessing
 import os
 import shutil
 import subprocess
@@ -26,14 +25,15 @@ import tempfile
 import time
 import warnings
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 
 import nbformat
 import sqlalchemy.exc
 
 from forcelab import export
-from grader import records
+from grader import gradebook_lock, lifetime, records, storage
+from grader.gradebook_lock import GradebookLocked  # noqa: F401 (re-exported)
 from grader.layout import ASSIGNMENT, CONFIG_FILE, COURSE_ROOT, REPO_ROOT, SOLUTIONS  # noqa: F401 (re-exported)
 from grader.nbgrader_plugin import records_dir
 from grader.rubric import CRITERIA
@@ -41,6 +41,9 @@ from grader.rubric import CRITERIA
 
 class CourseError(RuntimeError):
     """The course directory cannot be used as it is (the message says how to fix it)."""
+
+
+GRADEBOOK_WAIT = 60.0  # [s] how long a run waits for a gradebook that another program holds locked
 
 
 def _environment() -> dict:
@@ -63,14 +66,17 @@ def check_course(course_root: Path) -> Path:
 
 
 def nbgrader(course_root: Path, *arguments: str, check: bool = True, quiet: bool = True) -> subprocess.CompletedProcess:
-    """Run an nbgrader command in the course directory."""
+    """Run an nbgrader command in the course directory (it dies with this process; a full disk raises)."""
     completed = subprocess.run(
         [sys.executable, "-m", "nbgrader", *arguments],
         cwd=course_root,
         env=_environment(),
         capture_output=True,
         text=True,
+        preexec_fn=lifetime.child_setup(),
     )
+    if completed.returncode != 0 and storage.is_full(completed.stderr):
+        raise storage.StorageFull(course_root, f"nbgrader {arguments[0]}")
     if check and completed.returncode != 0:
         raise CourseError(f"nbgrader {' '.join(arguments)} failed:\n{completed.stderr[-3000:]}")
     return completed
@@ -259,11 +265,7 @@ def _load_state(course_root, assignment) -> dict:
 
 
 def _save_state(course_root, assignment, state) -> None:
-    path = _state_path(course_root, assignment)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_suffix(".tmp")
-    temporary.write_text(json.dumps(state, indent=1, sort_keys=True))
-    os.replace(temporary, path)
+    storage.write_atomically(_state_path(course_root, assignment), json.dumps(state, indent=1, sort_keys=True))
 
 
 def _grade_one(args):
@@ -305,14 +307,28 @@ def autograde(
     export_grades: bool = True,
     wait: bool = True,
     log: Callable[[str], None] = print,
+    gradebook_wait: float = GRADEBOOK_WAIT,
 ) -> dict:
-    """Grade every submitted student; returns {"graded", "skipped", "failed", "records", "csv"}."""
+    """Grade every submitted student; returns {"graded", "skipped", "failed", "not_graded", "records", "csv"}.
+
+    ``not_graded``: the students who are not in the gradebook after this run
+    (an unreadable submission folder, nbgrader failing on them); the next run
+    grades them. ``gradebook_wait`` [s]: how long to wait for a gradebook
+    another program holds locked before giving up (:class:`GradebookLocked`).
+    An interrupt (:class:`grader.lifetime.Interrupted`) stops the workers at
+    once and says how far the run got; a full disk raises
+    :class:`grader.storage.StorageFull`. Nothing graded before either is lost.
+    """
     course_root = check_course(course_root)
     with course_lock(course_root, wait, log):
-        return _autograde(course_root, assignment, jobs, students, feedback, export_grades, log)
+        return _autograde(course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait)
 
 
-def _autograde(course_root, assignment, jobs, students, feedback, export_grades, log) -> dict:
+def _autograde(course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait) -> dict:
+    if not isinstance(jobs, int) or jobs < 1:
+        raise CourseError(f"the number of grading workers must be a whole number of at least 1, not {jobs!r}")
+    if not gradebook_wait >= 0:
+        raise CourseError(f"the time to wait for a locked gradebook must be 0 s or more, not {gradebook_wait!r}")
     everyone = submitted_students(course_root, assignment)
     if students:
         unknown = sorted(set(students) - set(everyone))
@@ -325,74 +341,145 @@ def _autograde(course_root, assignment, jobs, students, feedback, export_grades,
             f"(`nbgrader collect {assignment}`)"
         )
     out_dir = records_dir(course_root, assignment)
+    storage.remove_temporaries(out_dir)  # a killed run's half-written records (none is ever read)
     paths = {s: course_root / "submitted" / s / assignment for s in everyone}
-    to_grade = [s for s in everyone if records.load(out_dir, s, paths[s]) is None]
+    failed, unreadable = {}, {}
+    for student in everyone:
+        problem = records.unreadable(paths[student])
+        if problem is not None:
+            unreadable[student] = failed[student] = f"{problem}: not graded (fix it, then run the same command again)"
+    readable = [s for s in everyone if s not in unreadable]
+    to_grade = [s for s in readable if records.load(out_dir, s, paths[s]) is None]
     log(
-        f"{len(everyone)} submissions; {len(everyone) - len(to_grade)} already graded; grading {len(to_grade)} "
+        f"{len(everyone)} submissions; {len(readable) - len(to_grade)} already graded; grading {len(to_grade)} "
         f"with {jobs} worker{'s' if jobs != 1 else ''}"
     )
-    failed = {}
-    if to_grade:
-        progress = Progress(len(to_grade), "grading")
-        # forkserver: the workers do not inherit this process's open files (the course lock among them)
-        context = multiprocessing.get_context("forkserver")
-        with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=context) as pool:
-            futures = {pool.submit(_grade_one, (s, str(paths[s]), str(out_dir))): s for s in to_grade}
-            for future in as_completed(futures):
-                student = futures[future]
-                try:
-                    _, total, error = future.result()
-                except Exception as error:  # noqa: BLE001 - one student's failure must not stop the class
-                    failed[student] = f"grading failed: {error}"
+    for student, why in unreadable.items():
+        log(f"  {student}: {why}")
+    run = {"phase": "grading", "done": len(readable) - len(to_grade), "total": len(everyone)}
+    try:
+        if to_grade:
+            _grade_records(to_grade, paths, out_dir, jobs, failed, run)
+        # nbgrader: autograde (the plugin reads the records) into the gradebook, once per submission
+        state = _load_state(course_root, assignment)
+        done = [s for s in readable if state.get(s) == records.submission_hash(paths[s])]
+        pending = [s for s in readable if s not in done]
+        run.update(phase="gradebook", done=len(done))
+        if pending:
+            progress = Progress(len(pending), "gradebook")
+            for student in pending:
+                problem, note = _autograde_student(course_root, assignment, student, gradebook_wait, log)
+                if problem is not None:
+                    failed[student] = problem
                     progress.step(f"{student}: FAILED")
                     continue
-                if error:
-                    failed[student] = error.strip().splitlines()[-1]
-                progress.step(f"{student}: {total:g}/100")
-    # nbgrader: autograde (the plugin reads the records) into the gradebook, once per submission
-    state = _load_state(course_root, assignment)
-    pending = [s for s in everyone if state.get(s) != records.submission_hash(paths[s])]
-    if pending:
-        progress = Progress(len(pending), "gradebook")
-        for student in pending:
-            problem, note = _autograde_student(course_root, assignment, student)
-            if problem is not None:
-                failed[student] = problem
-                progress.step(f"{student}: FAILED")
-                continue
-            if note is not None:
-                failed.setdefault(student, note)
-            state[student] = records.submission_hash(paths[student])
-            _save_state(course_root, assignment, state)
-            progress.step(student)
-    result = {
-        "graded": to_grade,
-        "skipped": [s for s in everyone if s not in to_grade],
-        "failed": failed,
-        "records": out_dir,
-    }
-    if feedback:
-        nbgrader(course_root, "generate_feedback", assignment, "--force", check=False)
-        write_gradescope_results(course_root, assignment, everyone)
-    if export_grades:
-        nbgrader(course_root, "export", check=True)
-        result["csv"] = course_root / "grades.csv"
+                if note is not None:
+                    failed.setdefault(student, note)
+                state[student] = records.submission_hash(paths[student])
+                _save_state(course_root, assignment, state)
+                done.append(student)
+                run["done"] = len(done)
+                progress.step(student)
+        result = {
+            "graded": to_grade,
+            "skipped": [s for s in readable if s not in to_grade],
+            "failed": failed,
+            "not_graded": sorted(s for s in everyone if s not in done),
+            "records": out_dir,
+        }
+        run["done"] = len(done)
+        if feedback:
+            run["phase"] = "feedback"
+            _nbgrader_on_gradebook(course_root, gradebook_wait, log, "generate_feedback", assignment, "--force")
+            write_gradescope_results(course_root, assignment, everyone)
+        if export_grades:
+            run["phase"] = "export"
+            result["csv"] = export_csv(course_root, gradebook_wait, log)
+    except lifetime.Interrupted as stop:
+        stop.phase, stop.done, stop.total = run["phase"], run["done"], run["total"]
+        raise
     return result
 
 
-def open_gradebook(course_root: Path):
-    """nbgrader's ``Gradebook`` of the course, where its ``nbgrader_config.py`` puts it (read here explicitly)."""
-    from nbgrader.api import Gradebook
+def _grade_records(to_grade, paths, out_dir, jobs, failed, run) -> None:
+    """The physics: each submission's grade record, ``jobs`` at a time, in workers that die with this process."""
+    progress = Progress(len(to_grade), "grading")
+    pool = lifetime.worker_pool(jobs)
+    try:
+        futures = {pool.submit(_grade_one, (s, str(paths[s]), str(out_dir))): s for s in to_grade}
+        for future in as_completed(futures):
+            student = futures[future]
+            try:
+                _, total, error = future.result()
+            except storage.StorageFull:
+                raise  # every other record would fail the same way: stop, keeping the records written
+            except Exception as error:  # noqa: BLE001 - one student's failure must not stop the class
+                failed[student] = f"grading failed: {error}"
+                progress.step(f"{student}: FAILED")
+                continue
+            if error:
+                failed[student] = error.strip().splitlines()[-1]
+            run["done"] += 1
+            progress.step(f"{student}: {total:g}/100")
+    except BaseException:
+        lifetime.stop_pool(pool)  # now: the submissions in flight are abandoned (their records never half-written)
+        raise
+    pool.shutdown()
+
+
+def export_csv(course_root: Path, gradebook_wait: float = GRADEBOOK_WAIT, log: Callable[[str], None] = print) -> Path:
+    """nbgrader's ``grades.csv``, written to a temporary file and renamed: never half a file."""
+    target = Path(course_root) / "grades.csv"
+    temporary = target.with_name(f".{target.name}{storage.TEMPORARY_SUFFIX}")
+    try:
+        _nbgrader_on_gradebook(course_root, gradebook_wait, log, "export", f"--to={temporary}", check=True)
+        os.replace(temporary, target)
+    finally:
+        temporary.unlink(missing_ok=True)
+    return target
+
+
+def _nbgrader_on_gradebook(course_root, gradebook_wait, log, *arguments, check=False) -> subprocess.CompletedProcess:
+    """An nbgrader command that uses the gradebook: while another program holds it locked, wait, then retry."""
+    url = gradebook_url(course_root)
+    deadline = time.monotonic() + gradebook_wait
+    while True:
+        gradebook_lock.wait_until_free(url, max(0.0, deadline - time.monotonic()), log)
+        completed = nbgrader(course_root, *arguments, check=False)
+        if completed.returncode == 0 or not gradebook_lock.is_locked(completed.stderr):
+            break
+        if time.monotonic() >= deadline:
+            raise gradebook_lock.GradebookLocked(url, gradebook_wait)
+    if check and completed.returncode != 0:
+        raise CourseError(f"nbgrader {' '.join(arguments)} failed:\n{completed.stderr[-3000:]}")
+    return completed
+
+
+def _course_directory(course_root: Path):
     from nbgrader.coursedir import CourseDirectory
     from traitlets.config.loader import PyFileConfigLoader
 
     course_root = check_course(course_root)
     config = PyFileConfigLoader(CONFIG_FILE, path=str(course_root)).load_config()
-    coursedir = CourseDirectory(config=config, root=str(course_root))
+    return CourseDirectory(config=config, root=str(course_root))
+
+
+def gradebook_url(course_root: Path) -> str:
+    """The SQLAlchemy URL of the course's gradebook, as its ``nbgrader_config.py`` says."""
+    return _course_directory(course_root).db_url
+
+
+def open_gradebook(course_root: Path):
+    """nbgrader's ``Gradebook`` of the course, where its ``nbgrader_config.py`` puts it (read here explicitly)."""
+    from nbgrader.api import Gradebook
+
+    coursedir = _course_directory(course_root)
     return Gradebook(coursedir.db_url, coursedir.course_id)
 
 
-def _autograde_student(course_root: Path, assignment: str, student: str) -> tuple[str | None, str | None]:
+def _autograde_student(
+    course_root: Path, assignment: str, student: str, gradebook_wait: float = GRADEBOOK_WAIT, log=print
+) -> tuple[str | None, str | None]:
     """``nbgrader autograde`` of one student into the gradebook: (why it failed or None, a note or None).
 
     nbgrader fails the whole submission at its first unreadable notebook (a
@@ -407,24 +494,32 @@ def _autograde_student(course_root: Path, assignment: str, student: str) -> tupl
     notebooks = [path for path in submitted if (course_root / "source" / assignment / path.name).exists()]
     readable = [path for path in notebooks if _readable(path)]
     if notebooks and readable == notebooks:
-        completed = nbgrader(course_root, "autograde", assignment, f"--student={student}", "--force", check=False)
+        completed = _nbgrader_on_gradebook(
+            course_root, gradebook_wait, log, "autograde", assignment, f"--student={student}", "--force"
+        )
         if completed.returncode == 0:
             return None, None
     shutil.rmtree(course_root / "autograded" / student / assignment, ignore_errors=True)  # no stale notebooks
     failures = []
     for path in readable:
-        completed = nbgrader(
+        completed = _nbgrader_on_gradebook(
             course_root,
+            gradebook_wait,
+            log,
             "autograde",
             assignment,
             f"--student={student}",
             f"--notebook={path.stem}",
             "--force",
-            check=False,
         )
         if completed.returncode != 0:  # the other notebooks are still graded; this one scores 0 (retried next run)
             failures.append(f"nbgrader autograde failed on {path.name}: {_last_error(completed.stderr)}")
-    _zero_missing_notebooks(course_root, assignment, student)
+    gradebook_lock.retry_while_locked(
+        lambda: _zero_missing_notebooks(course_root, assignment, student),
+        gradebook_url(course_root),
+        gradebook_wait,
+        log,
+    )
     if failures:
         return "; ".join(failures), None
     unreadable = [path.name for path in notebooks if path not in readable]
@@ -491,8 +586,7 @@ def write_gradescope_results(course_root: Path, assignment: str, students: Itera
                 )
         results = {"score": record["grade"]["total"], "tests": tests, "visibility": "visible"}
         path = Path(course_root) / "exports" / assignment / student / "results.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(results, indent=1))
+        storage.write_atomically(path, json.dumps(results, indent=1))
         written.append(path)
     return written
 

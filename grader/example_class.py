@@ -11,10 +11,9 @@ from __future__ import annotations
 import importlib.util
 import sys
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from grader import course, examples
+from grader import course, examples, lifetime
 
 STUDENTS = {
     "ada_correct": None,  # the reference, analysis included
@@ -60,7 +59,12 @@ def build(destination: Path, log=print, jobs: int = 2) -> Path:
         if variant_name and student not in COPIED_ANSWERS:
             to_measure.append((student, patches))
     log(f"measuring the analysis answers of {len(to_measure)} students with their own code")
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    pool = lifetime.worker_pool(jobs)
+    try:
         for student, answers in pool.map(_answers, to_measure):
             plans[student]["answers"] = answers
+    except BaseException:
+        lifetime.stop_pool(pool)
+        raise
+    pool.shutdown()
     return course.make_example_class(destination, plans, log=log)

@@ -12,12 +12,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import time
 import traceback
 from pathlib import Path
 
-from grader import feedback, grade, submission
+from grader import feedback, grade, storage, submission
 from grader.rubric import CRITERIA, Grade, not_graded
 
 RECORD_VERSION = 1
@@ -36,6 +35,23 @@ def submission_hash(path: Path) -> str:
             digest.update(str(error).encode())
         digest.update(b"\0")
     return digest.hexdigest()
+
+
+def unreadable(path: Path) -> str | None:
+    """Why this machine cannot read the submission at ``path`` (permissions, I/O), or None if it can.
+
+    Such a submission is not graded (a grade of 0 would blame the student for
+    the grading machine's files); the run says so and the next run grades it.
+    """
+    path = Path(path)
+    try:
+        files = [path] if path.is_file() else [p for p in path.iterdir() if p.suffix in (".ipynb", ".py")]
+        for file in files:
+            if file.is_file():  # opened without blocking (a FIFO), nothing read
+                os.close(os.open(file, os.O_RDONLY | os.O_NONBLOCK))
+    except OSError as error:
+        return f"cannot read {error.filename or path} ({error.strerror or error})"
+    return None
 
 
 def grade_record(path: Path, isolated: bool = True, limits=None) -> dict:
@@ -80,15 +96,11 @@ def load(records_dir: Path, student: str, path: Path | None = None) -> dict | No
 
 
 def save(records_dir: Path, student: str, record: dict) -> Path:
-    """Write atomically: an interrupted run leaves the old record or the new one, never half of one."""
-    records_dir = Path(records_dir)
-    records_dir.mkdir(parents=True, exist_ok=True)
-    target = record_path(records_dir, student)
-    handle, temporary = tempfile.mkstemp(dir=records_dir, prefix=f".{student}.", suffix=".tmp")
-    with os.fdopen(handle, "w", encoding="utf-8") as stream:
-        json.dump(record, stream)
-    os.replace(temporary, target)
-    return target
+    """Write atomically: an interrupted run leaves the old record or the new one, never half of one.
+
+    A full disk raises :class:`grader.storage.StorageFull` naming ``records_dir``.
+    """
+    return storage.write_atomically(record_path(records_dir, student), json.dumps(record))
 
 
 def load_or_grade(records_dir: Path, student: str, path: Path) -> dict:

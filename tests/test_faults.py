@@ -1,0 +1,318 @@
+"""Fault injection: a real `forcelab autograde` killed, interrupted or starved at a chosen point, then run again.
+
+Each case starts the instructor's command as a separate process (its own
+process group, as a shell job is), waits for an observable event (a grade
+record appearing, a student's gradebook rows being written, a feedback file,
+the run's own message), and then does what a crash, a Ctrl-C, a scheduler's
+time limit, a full disk or another program does. After the rerun,
+:func:`assert_recovered` checks the same things in every case:
+
+* the gradebook holds every student exactly once, with the totals of the
+  uninterrupted run (the ``baseline`` fixture);
+* no process of the run is left: none in its process group, and none running
+  the project's virtual environment that was not running before the case;
+* every grade record reads back whole for its submission, and no temporary
+  file is left.
+
+The class is small and cheap to grade: four students whose code stops after
+the Jacobian notebook (one correct, two with a Jacobian bug, one blank), so
+the physics of a submission takes a few seconds. Cases about a later phase
+start from the baseline's grade records.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+import pytest
+from bank import variants
+from nbgrader.api import Gradebook
+
+from grader import course, records
+from grader.nbgrader_plugin import records_dir
+
+pytestmark = pytest.mark.slow
+
+A = course.ASSIGNMENT
+VENV = Path(sys.executable).parent.parent  # the project's virtual environment
+TIMESTAMP = "2026-12-01 10:00:00.000000 UTC"
+JACOBIAN_NOTEBOOKS = ("01_force_sensing.ipynb", "02_jacobian.ipynb")  # what these students did; the rest is blank
+STUDENTS = {  # student: the bank bug in their Jacobian (None: correct; "blank": nothing done)
+    "ada": None,
+    "ben": "jacobian_rows_swapped",
+    "cyd": "jacobian_angular_rows_zero",
+    "dee": "blank",
+}
+EVENT_TIMEOUT = 120.0  # [s] for an injection point to be reached
+STOP_TIMEOUT = 10.0  # [s] for an interrupted run to exit, and for its processes to be gone
+INTERRUPTED = re.compile(r"^interrupted after (\d+) of 4 submissions.*: run the same command again to resume$")
+
+
+# -- the class -------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def template(tmp_path_factory) -> Path:
+    """A released course with the four submissions collected, nothing graded."""
+    root = tmp_path_factory.mktemp("faults") / "template"
+    root.mkdir()
+    shutil.copy(course.COURSE_ROOT / course.CONFIG_FILE, root / course.CONFIG_FILE)
+    shutil.copytree(course.COURSE_ROOT / "source" / A, root / "source" / A)
+    course.release(root, A)
+    release = {p.name: nbformat.read(p, as_version=4) for p in sorted((root / "release" / A).glob("*.ipynb"))}
+    for student, bug in STUDENTS.items():
+        notebooks = dict(release)
+        if bug != "blank":
+            patches = variants.VARIANTS[bug].patches if bug else ()
+            solved = course.student_notebooks(root, A, patches)
+            notebooks.update({name: solved[name] for name in JACOBIAN_NOTEBOOKS})
+        folder = root / "submitted" / student / A
+        folder.mkdir(parents=True)
+        (folder / "timestamp.txt").write_text(TIMESTAMP)
+        for name, notebook in notebooks.items():
+            nbformat.write(notebook, folder / name)
+    return root
+
+
+@pytest.fixture(scope="module")
+def baseline(template, tmp_path_factory) -> dict:
+    """The uninterrupted run: its gradebook totals and its grade records (which later-phase cases start from)."""
+    root = _copy(template, tmp_path_factory.mktemp("baseline"))
+    before = venv_processes()
+    run = Run(root, "-j", "2")
+    run.wait(timeout=600)
+    assert run.returncode == 0, run.log()
+    assert_no_process_left(run, before)
+    totals = gradebook_totals(root)
+    assert sorted(totals) == sorted(STUDENTS)
+    assert totals["ada"] == pytest.approx(15.0) and totals["dee"] == 0.0
+    assert totals["ben"] < 15.0 and totals["cyd"] < 15.0
+    return {"root": root, "totals": totals, "records": records_dir(root, A)}
+
+
+def _copy(template: Path, destination: Path) -> Path:
+    root = destination / "course"
+    shutil.copytree(template, root, symlinks=True)
+    return root
+
+
+def fresh_course(template: Path, tmp_path: Path, baseline: dict | None = None) -> Path:
+    """A copy of the ungraded class; with ``baseline``, the physics already done (its grade records copied)."""
+    root = _copy(template, tmp_path)
+    if baseline is not None:
+        shutil.copytree(baseline["records"], records_dir(root, A))
+    return root
+
+
+# -- running the command -----------------------------------------------------------------------------------------
+
+
+class Run:
+    """``forcelab autograde`` on a course, as its own process group; its stderr goes to a file."""
+
+    def __init__(self, root: Path, *arguments: str, wrapper: tuple[str, ...] = ()):
+        self.root = root
+        self.log_path = root.parent / f"run-{time.monotonic_ns()}.log"
+        self.before = venv_processes()
+        script = Path(sys.executable).parent / "forcelab"
+        command = [str(script), "autograde", "--course", str(root), "--no-feedback", "--no-export", *arguments]
+        if "--feedback" in arguments:
+            command.remove("--no-feedback")
+            command.remove("--feedback")
+        with open(self.log_path, "w") as log:
+            self.process = subprocess.Popen(
+                [*wrapper, *command], stdout=subprocess.DEVNULL, stderr=log, start_new_session=True
+            )
+        self.pid = self.process.pid
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def lines(self) -> list[str]:
+        """The lines of its stderr (a progress bar's carriage returns end a line too)."""
+        return [line.strip() for line in re.split(r"[\r\n]", self.log()) if line.strip()]
+
+    @property
+    def returncode(self) -> int | None:
+        return self.process.poll()
+
+    def wait(self, timeout: float) -> int:
+        try:
+            return self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.pid, signal.SIGKILL)
+            self.process.wait()
+            pytest.fail(f"forcelab autograde did not end within {timeout:g} s:\n{self.log()[-3000:]}")
+
+    def wait_for(self, what: str, happened, timeout: float = EVENT_TIMEOUT):
+        """Poll until ``happened()`` is true (returns its value); fail if the run ends first."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            value = happened()
+            if value:
+                return value
+            if self.process.poll() is not None:
+                pytest.fail(f"the run ended (exit {self.returncode}) before {what}:\n{self.log()[-3000:]}")
+            time.sleep(0.02)
+        pytest.fail(f"no {what} within {timeout:g} s:\n{self.log()[-3000:]}")
+
+    def signal(self, number: int, group: bool = False) -> float:
+        """Send a signal to the run (or, as a terminal's Ctrl-C does, to its whole process group); the time sent."""
+        (os.killpg if group else os.kill)(self.pid, number)
+        return time.monotonic()
+
+
+def rerun(root: Path, *arguments: str) -> Run:
+    """The instructor's next run, to its end: it must succeed."""
+    run = Run(root, "-j", "2", *arguments)
+    run.wait(timeout=600)
+    assert run.returncode == 0, run.log()[-3000:]
+    assert "Traceback" not in run.log()
+    return run
+
+
+# -- observable events ---------------------------------------------------------------------------------------------
+
+
+def record_files(root: Path) -> list[Path]:
+    folder = records_dir(root, A)
+    return sorted(folder.glob("*.json")) if folder.is_dir() else []
+
+
+def done_in_gradebook(root: Path) -> list[str]:
+    """The students whose gradebook step the run has finished (its state file)."""
+    try:
+        return sorted(json.loads((root / ".forcelab" / "state" / f"{A}.json").read_text()))
+    except (OSError, json.JSONDecodeError):
+        return []
+
+
+def submissions_in_gradebook(root: Path) -> list[str]:
+    """The students with a submission row in the gradebook (written first, before the grades)."""
+    try:
+        with sqlite3.connect(f"file:{root / 'gradebook.db'}?mode=ro", uri=True, timeout=5.0) as connection:
+            rows = connection.execute(
+                "SELECT student_id FROM submitted_assignment JOIN assignment "
+                "ON submitted_assignment.assignment_id = assignment.id WHERE assignment.name = ?",
+                (A,),
+            ).fetchall()
+    except sqlite3.Error:
+        return []
+    return sorted(row[0] for row in rows)
+
+
+# -- what every case checks ----------------------------------------------------------------------------------------
+
+
+def gradebook_totals(root: Path) -> dict[str, float]:
+    """{student: total score}; each student must have exactly one submission of the lab."""
+    with Gradebook(f"sqlite:///{root / 'gradebook.db'}", "forcelab") as gradebook:
+        submissions = gradebook.find_assignment(A).submissions
+        students = [s.student.id for s in submissions]
+        assert len(students) == len(set(students)), f"a student graded twice: {sorted(students)}"
+        return {s.student.id: s.score for s in submissions}
+
+
+def _proc_stat(pid: int) -> tuple[str, int] | None:
+    """(state, process group) of a process, or None if it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2 :].split()
+    return fields[0], int(fields[2])
+
+
+def venv_processes() -> dict[int, str]:
+    """{pid: command line} of every live process running the project's virtual environment, except this one."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
+        except OSError:
+            continue
+        stat = _proc_stat(int(entry.name))
+        if stat and stat[0] not in "ZX" and str(VENV) in command:
+            found[int(entry.name)] = command
+    return found
+
+
+def run_leftovers(run: Run, before: dict[int, str]) -> dict[int, str]:
+    """The run's processes still alive: in its process group, or new processes of the virtual environment."""
+    left = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            stat = _proc_stat(int(entry.name))
+            if stat and stat[0] not in "ZX" and stat[1] == run.pid:
+                left[int(entry.name)] = f"in the run's process group: {(entry / 'cmdline').read_bytes()[:200]!r}"
+    for pid, command in venv_processes().items():
+        if pid not in before:
+            left.setdefault(pid, f"a new process of the virtual environment: {command[:200]}")
+    return left
+
+
+def assert_no_process_left(run: Run, before: dict[int, str]) -> None:
+    deadline = time.monotonic() + STOP_TIMEOUT
+    while (left := run_leftovers(run, before)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not left, f"processes of the run are still running: {left}"
+
+
+def assert_records_whole(root: Path, temporaries_allowed: bool = False) -> None:
+    """Every grade record reads back whole for its submission; no temporary file is left (unless allowed)."""
+    folder = records_dir(root, A)
+    for path in sorted(folder.glob("*.json")):
+        student = path.stem
+        assert records.load(folder, student, root / "submitted" / student / A) is not None, f"corrupt record {path}"
+    leftovers = sorted(p.name for p in folder.iterdir() if p.suffix != ".json")
+    assert temporaries_allowed or not leftovers, f"temporary files left in the records folder: {leftovers}"
+
+
+def assert_recovered(root: Path, baseline: dict, runs: list[Run], before: dict[int, str]) -> None:
+    """The three guarantees of every case (see the module's docstring)."""
+    assert gradebook_totals(root) == pytest.approx(baseline["totals"])
+    for run in runs:
+        assert_no_process_left(run, before)
+    assert_records_whole(root)
+    assert sorted(done_in_gradebook(root)) == sorted(STUDENTS)
+
+
+def assert_stopped_cleanly(run: Run, sent: float) -> None:
+    """Exit 130 within a few seconds, one line saying how far it got, no traceback."""
+    run.wait(timeout=60)
+    stopped_after = time.monotonic() - sent
+    assert run.returncode == 130, run.log()[-3000:]
+    assert stopped_after < STOP_TIMEOUT, f"the run took {stopped_after:.1f} s to stop"
+    assert "Traceback" not in run.log(), run.log()[-3000:]
+    assert INTERRUPTED.match(run.lines()[-1]), run.lines()[-1]
+
+
+# -- the cases -----------------------------------------------------------------------------------------------------
+
+
+def test_kill_9_in_the_physics_phase_leaves_nothing_running_and_the_rerun_completes(template, baseline, tmp_path):
+    root = fresh_course(template, tmp_path)
+    before = venv_processes()
+    run = Run(root, "-j", "2")
+    run.wait_for("a first grade record", lambda: record_files(root))
+    run.signal(signal.SIGKILL)  # the run's process only: its workers must go by themselves
+    run.wait(timeout=60)
+    assert_no_process_left(run, before)
+    written = len(record_files(root))
+    assert written < len(STUDENTS), "the kill came too late to test anything"
+    assert_records_whole(root, temporaries_allowed=True)  # a killed writer's temporary file is no record
+    again = rerun(root)
+    assert f"{written} already graded" in again.log()
+    assert_recovered(root, baseline, [run, again], before)
