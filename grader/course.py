@@ -319,16 +319,16 @@ def autograde(
     once and says how far the run got; a full disk raises
     :class:`grader.storage.StorageFull`. Nothing graded before either is lost.
     """
+    if not isinstance(jobs, int) or jobs < 1:
+        raise CourseError(f"the number of grading workers must be a whole number of at least 1, not {jobs!r}")
+    if not gradebook_wait >= 0:
+        raise CourseError(f"the time to wait for a locked gradebook must be 0 s or more, not {gradebook_wait!r}")
     course_root = check_course(course_root)
     with course_lock(course_root, wait, log):
         return _autograde(course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait)
 
 
 def _autograde(course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait) -> dict:
-    if not isinstance(jobs, int) or jobs < 1:
-        raise CourseError(f"the number of grading workers must be a whole number of at least 1, not {jobs!r}")
-    if not gradebook_wait >= 0:
-        raise CourseError(f"the time to wait for a locked gradebook must be 0 s or more, not {gradebook_wait!r}")
     everyone = submitted_students(course_root, assignment)
     if students:
         unknown = sorted(set(students) - set(everyone))

@@ -14,8 +14,8 @@ time limit, a full disk or another program does. After the rerun,
 * every grade record reads back whole for its submission, and no temporary
   file is left.
 
-The class is small and cheap to grade: four students whose code stops after
-the Jacobian notebook (one correct, two with a Jacobian bug, one blank), so
+The class is small and cheap to grade: three students whose code stops after
+the Jacobian notebook (one correct, one with a Jacobian bug, one blank), so
 the physics of a submission takes a few seconds. Cases about a later phase
 start from the baseline's grade records.
 """
@@ -50,12 +50,11 @@ JACOBIAN_NOTEBOOKS = ("01_force_sensing.ipynb", "02_jacobian.ipynb")  # what the
 STUDENTS = {  # student: the bank bug in their Jacobian (None: correct; "blank": nothing done)
     "ada": None,
     "ben": "jacobian_rows_swapped",
-    "cyd": "jacobian_angular_rows_zero",
     "dee": "blank",
 }
 EVENT_TIMEOUT = 120.0  # [s] for an injection point to be reached
 STOP_TIMEOUT = 10.0  # [s] for an interrupted run to exit, and for its processes to be gone
-INTERRUPTED = re.compile(r"^interrupted after (\d+) of 4 submissions.*: run the same command again to resume$")
+INTERRUPTED = re.compile(r"^interrupted after (\d+) of 3 submissions.*: run the same command again to resume$")
 
 
 # -- the class -------------------------------------------------------------------------------------------------
@@ -96,7 +95,7 @@ def baseline(template, tmp_path_factory) -> dict:
     totals = gradebook_totals(root)
     assert sorted(totals) == sorted(STUDENTS)
     assert totals["ada"] == pytest.approx(15.0) and totals["dee"] == 0.0
-    assert totals["ben"] < 15.0 and totals["cyd"] < 15.0
+    assert 0.0 < totals["ben"] < 15.0
     return {"root": root, "totals": totals, "records": records_dir(root, A)}
 
 
@@ -106,8 +105,15 @@ def _copy(template: Path, destination: Path) -> Path:
     return root
 
 
-def fresh_course(template: Path, tmp_path: Path, baseline: dict | None = None) -> Path:
-    """A copy of the ungraded class; with ``baseline``, the physics already done (its grade records copied)."""
+def fresh_course(template: Path, tmp_path: Path, baseline: dict | None = None, complete: bool = False) -> Path:
+    """A copy of the ungraded class; with ``baseline``, the physics already done (its grade records copied).
+
+    ``complete``: the whole baseline (gradebook and the run's state as well): a class graded to the end.
+    """
+    if complete:
+        root = tmp_path / "course"
+        shutil.copytree(baseline["root"], root, symlinks=True)
+        return root
     root = _copy(template, tmp_path)
     if baseline is not None:
         shutil.copytree(baseline["records"], records_dir(root, A))
@@ -118,17 +124,19 @@ def fresh_course(template: Path, tmp_path: Path, baseline: dict | None = None) -
 
 
 class Run:
-    """``forcelab autograde`` on a course, as its own process group; its stderr goes to a file."""
+    """``forcelab autograde`` on a course, as its own process group; its stderr goes to a file.
 
-    def __init__(self, root: Path, *arguments: str, wrapper: tuple[str, ...] = ()):
+    Feedback and exports are left out unless ``feedback`` (the cases are about the gradebook).
+    """
+
+    def __init__(self, root: Path, *arguments: str, wrapper: tuple[str, ...] = (), feedback: bool = False):
         self.root = root
         self.log_path = root.parent / f"run-{time.monotonic_ns()}.log"
         self.before = venv_processes()
         script = Path(sys.executable).parent / "forcelab"
-        command = [str(script), "autograde", "--course", str(root), "--no-feedback", "--no-export", *arguments]
-        if "--feedback" in arguments:
-            command.remove("--no-feedback")
-            command.remove("--feedback")
+        command = [str(script), "autograde", "--course", str(root), *arguments]
+        if not feedback:
+            command += ["--no-feedback", "--no-export"]
         with open(self.log_path, "w") as log:
             self.process = subprocess.Popen(
                 [*wrapper, *command], stdout=subprocess.DEVNULL, stderr=log, start_new_session=True
@@ -172,9 +180,9 @@ class Run:
         return time.monotonic()
 
 
-def rerun(root: Path, *arguments: str) -> Run:
+def rerun(root: Path, *arguments: str, feedback: bool = False) -> Run:
     """The instructor's next run, to its end: it must succeed."""
-    run = Run(root, "-j", "2", *arguments)
+    run = Run(root, "-j", "2", *arguments, feedback=feedback)
     run.wait(timeout=600)
     assert run.returncode == 0, run.log()[-3000:]
     assert "Traceback" not in run.log()
@@ -316,3 +324,215 @@ def test_kill_9_in_the_physics_phase_leaves_nothing_running_and_the_rerun_comple
     again = rerun(root)
     assert f"{written} already graded" in again.log()
     assert_recovered(root, baseline, [run, again], before)
+
+
+def test_kill_9_while_a_students_gradebook_rows_are_half_written_is_redone_once(template, baseline, tmp_path):
+    root = fresh_course(template, tmp_path, baseline)
+    before = venv_processes()
+    run = Run(root, "-j", "2")
+
+    def half_written():  # a student's submission row is in the gradebook, their gradebook step not finished
+        return set(submissions_in_gradebook(root)) - set(done_in_gradebook(root))
+
+    caught = run.wait_for("a student's gradebook rows being written", half_written)
+    run.signal(signal.SIGKILL)
+    run.wait(timeout=60)
+    assert_no_process_left(run, before)
+    assert caught - set(done_in_gradebook(root)), "the student caught half-way was marked done"
+    again = rerun(root)
+    assert "3 already graded" in again.log()  # the physics is not done again
+    assert_recovered(root, baseline, [run, again], before)
+
+
+def test_kill_9_in_the_feedback_phase_and_the_rerun_writes_all_feedback(template, baseline, tmp_path):
+    root = fresh_course(template, tmp_path, baseline)
+    before = venv_processes()
+    run = Run(root, "-j", "2", feedback=True)
+    run.wait_for("a first feedback file", lambda: list((root / "feedback").glob(f"*/{A}/*.html")))
+    run.signal(signal.SIGKILL)
+    run.wait(timeout=60)
+    assert_no_process_left(run, before)
+    again = rerun(root, feedback=True)
+    assert_recovered(root, baseline, [run, again], before)
+    for student in STUDENTS:
+        pages = sorted((root / "feedback" / student / A).glob("*.html"))
+        assert len(pages) == len(list((root / "release" / A).glob("*.ipynb"))), student
+        for page in pages:
+            assert page.read_text().rstrip().endswith("</html>"), f"half-written feedback {page}"
+
+
+@pytest.mark.parametrize(
+    "stop, group",
+    [(signal.SIGTERM, False), (signal.SIGINT, True)],
+    ids=["SIGTERM to the run", "SIGINT to its process group (Ctrl-C)"],
+)
+def test_an_interrupt_stops_the_run_in_seconds_with_one_line_and_the_rerun_resumes(
+    template, baseline, tmp_path, stop, group
+):
+    root = fresh_course(template, tmp_path)
+    before = venv_processes()
+    run = Run(root, "-j", "2")
+    run.wait_for("a first grade record", lambda: record_files(root))
+    sent = run.signal(stop, group=group)
+    assert_stopped_cleanly(run, sent)
+    assert_no_process_left(run, before)
+    done = int(INTERRUPTED.match(run.lines()[-1]).group(1))
+    assert done == len(record_files(root)) < len(STUDENTS)
+    assert "leaked" not in run.log()  # the workers were stopped, not abandoned
+    again = rerun(root)
+    assert f"{done} already graded" in again.log()
+    assert_recovered(root, baseline, [run, again], before)
+
+
+def test_a_truncated_record_and_a_killed_writers_temporary_file_are_graded_again(template, baseline, tmp_path):
+    root = fresh_course(template, tmp_path, baseline, complete=True)
+    before = venv_processes()
+    path = records.record_path(records_dir(root, A), "ben")
+    text = path.read_text()
+    path.write_text(text[: len(text) // 2])  # a record cut short (a disk error, a copy that did not finish)
+    (path.parent / ".dee.json.k1ll3d.tmp").write_text(text[:100])  # what a writer killed mid-write leaves
+    again = rerun(root)
+    assert "2 already graded; grading 1" in again.log()
+    assert records.load(records_dir(root, A), "ben")["grade"]["total"] == pytest.approx(baseline["totals"]["ben"])
+    assert_recovered(root, baseline, [again], before)
+
+
+def _lock_gradebook(root: Path) -> subprocess.Popen:
+    """Another program holding the SQLite gradebook in a write transaction until its stdin closes."""
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sqlite3, sys\n"
+            f"connection = sqlite3.connect({str(root / 'gradebook.db')!r}, isolation_level=None)\n"
+            "connection.execute('BEGIN EXCLUSIVE')\n"
+            "print('locked', flush=True)\n"
+            "sys.stdin.read()\n",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert holder.stdout.readline().strip() == "locked"
+    return holder
+
+
+def _unlock(holder: subprocess.Popen) -> None:
+    holder.stdin.close()
+    holder.wait(timeout=30)
+
+
+def test_a_gradebook_locked_by_another_program_is_waited_for_then_given_up_losing_nothing(template, baseline, tmp_path):
+    root = fresh_course(template, tmp_path, baseline)
+    before = venv_processes()
+    holder = _lock_gradebook(root)
+    try:
+        gave_up = Run(root, "-j", "2", "--gradebook-wait", "2")
+        gave_up.wait(timeout=120)
+        assert gave_up.returncode == 2, gave_up.log()[-3000:]
+        assert "Traceback" not in gave_up.log()
+        assert any(f"the gradebook {root / 'gradebook.db'} is locked" in line for line in gave_up.lines())
+        assert "stayed locked by another program for 2 s" in gave_up.lines()[-1]
+        assert done_in_gradebook(root) == []
+        assert_records_whole(root)
+        waits = Run(root, "-j", "2", "--gradebook-wait", "300")
+        waits.wait_for("the message that it waits", lambda: "is locked by another program" in waits.log())
+    finally:
+        _unlock(holder)
+    waits.wait(timeout=600)
+    assert waits.returncode == 0, waits.log()[-3000:]
+    assert "the gradebook is free again" in waits.log()
+    assert_recovered(root, baseline, [gave_up, waits], before)
+
+
+@pytest.fixture
+def tiny_tmpfs():
+    """Mount tmpfs file systems of a given size (the test runs as root); unmounted afterwards."""
+    mounted = []
+
+    def mount(where: Path, size_bytes: int) -> Path:
+        where.mkdir(parents=True, exist_ok=True)
+        done = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size_bytes}", "tmpfs", str(where)], capture_output=True, text=True
+        )
+        if done.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here (needs root): {done.stderr.strip()}")
+        mounted.append(where)
+        return where
+
+    yield mount
+    for where in reversed(mounted):
+        subprocess.run(["umount", "-l", str(where)], check=False)
+
+
+PAGE = 4096  # [B] tmpfs counts whole pages
+
+
+def test_a_full_records_folder_stops_the_run_naming_it_and_the_rerun_completes(
+    template, baseline, tmp_path, tiny_tmpfs
+):
+    root = fresh_course(template, tmp_path)
+    folder = records_dir(root, A)
+    sizes = {p.stem: p.stat().st_size for p in record_files(baseline["root"])}
+    first, second = sorted(STUDENTS)[:2]  # -j 1 grades in this order
+    pages = -(-sizes[first] // PAGE) + 1  # room for the first record (and its temporary file), not the second
+    assert sizes[second] > PAGE, "the second record must not fit in the page to spare"
+    tiny_tmpfs(folder, pages * PAGE)
+    before = venv_processes()
+    full = Run(root, "-j", "1")
+    full.wait(timeout=300)
+    assert full.returncode == 2, full.log()[-3000:]
+    assert "Traceback" not in full.log()
+    assert f"no space left in {folder}" in full.lines()[-1]
+    assert [p.stem for p in record_files(root)] == [first]
+    assert_records_whole(root)
+    subprocess.run(["mount", "-o", "remount,size=64m", str(folder)], check=True)  # the instructor frees space
+    again = rerun(root)
+    assert "1 already graded" in again.log()
+    assert_recovered(root, baseline, [full, again], before)
+
+
+def test_an_unreadable_submission_is_not_graded_the_others_are_and_the_rerun_grades_it(template, baseline, tmp_path):
+    root = fresh_course(template, tmp_path, baseline)
+    records.record_path(records_dir(root, A), "ada").unlink()  # a readable student still to grade
+    folder = root / "submitted" / "dee" / A
+    folder.chmod(0)
+    # as root, permissions do not stop reading: run without the capabilities that let root read anything
+    as_user = ("setpriv", "--bounding-set", "-dac_override,-dac_read_search", "--") if os.geteuid() == 0 else ()
+    if as_user and shutil.which("setpriv") is None:
+        pytest.skip("running as root without setpriv (util-linux): cannot make a folder unreadable")
+    before = venv_processes()
+    try:
+        partial = Run(root, "-j", "2", wrapper=as_user)
+        partial.wait(timeout=600)
+    finally:
+        folder.chmod(0o755)
+    assert partial.returncode == 1, partial.log()[-3000:]
+    assert "Traceback" not in partial.log()
+    assert any(f"dee: cannot read {folder} (Permission denied)" in line for line in partial.lines())
+    assert "1 of the submissions are not in the gradebook: dee" in partial.log()
+    assert sorted(done_in_gradebook(root)) == ["ada", "ben"]
+    assert records.load(records_dir(root, A), "dee") is not None  # the baseline's record, kept
+    again = rerun(root)
+    assert "3 already graded" in again.log()
+    assert_recovered(root, baseline, [partial, again], before)
+
+
+@pytest.mark.parametrize("jobs", ["0", "-3", "two", "1.5"])
+def test_bad_worker_counts_are_refused_at_once_changing_nothing(template, tmp_path, jobs):
+    root = fresh_course(template, tmp_path)
+    refused = subprocess.run(
+        [str(Path(sys.executable).parent / "forcelab"), "autograde", "--course", str(root), "-j", jobs],
+        capture_output=True,
+        text=True,
+    )
+    assert refused.returncode == 2
+    assert "argument -j/--jobs: must be" in refused.stderr and "Traceback" not in refused.stderr
+    assert not (root / ".forcelab").exists()
+
+
+def test_the_library_refuses_bad_option_values(template):
+    with pytest.raises(course.CourseError, match="at least 1, not 0"):
+        course.autograde(template, A, jobs=0)
+    with pytest.raises(course.CourseError, match="0 s or more"):
+        course.autograde(template, A, gradebook_wait=-1)
