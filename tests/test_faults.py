@@ -536,3 +536,33 @@ def test_the_library_refuses_bad_option_values(template):
         course.autograde(template, A, jobs=0)
     with pytest.raises(course.CourseError, match="0 s or more"):
         course.autograde(template, A, gradebook_wait=-1)
+
+
+def test_nbgrader_failing_for_one_student_is_reported_by_name_and_the_fixed_submission_is_graded_once(
+    template, tmp_path
+):
+    root = fresh_course(template, tmp_path)
+    folder = root / "submitted" / "eve" / A
+    shutil.copytree(root / "submitted" / "ada" / A, folder)
+    for name in set(p.name for p in folder.glob("*.ipynb")) - {"02_jacobian.ipynb"}:
+        (folder / name).unlink()  # she handed in the Jacobian notebook only
+    notebook = nbformat.read(folder / "02_jacobian.ipynb", as_version=4)
+    broken = nbformat.v4.new_code_cell("x = 1", metadata={"nbgrader": {"schema_version": 3, "solution": True}})
+    notebook.cells.append(broken)  # nbgrader metadata without a grade_id: nbgrader refuses the notebook
+    nbformat.write(notebook, folder / "02_jacobian.ipynb")
+    before = venv_processes()
+    failing = Run(root, "-j", "1", "--student", "eve")
+    failing.wait(timeout=600)
+    assert failing.returncode == 1, failing.log()[-3000:]
+    assert "Traceback" not in failing.log()
+    assert any(line.startswith("eve: nbgrader autograde failed on 02_jacobian.ipynb") for line in failing.lines())
+    assert "1 of the submissions are not in the gradebook: eve" in failing.log()
+    assert done_in_gradebook(root) == []
+    assert_no_process_left(failing, before)
+    notebook.cells.remove(broken)  # the instructor repairs the notebook
+    nbformat.write(notebook, folder / "02_jacobian.ipynb")
+    fixed = rerun(root, "--student", "eve")
+    assert gradebook_totals(root) == {"eve": pytest.approx(15.0)}
+    assert done_in_gradebook(root) == ["eve"]
+    assert_no_process_left(fixed, before)
+    assert_records_whole(root)
