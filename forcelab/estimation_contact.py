@@ -73,6 +73,7 @@ class Experiment(ExtensionExperiment):
 
     kind = "estimation_contact"
     lab_class = EstimationContactLab  # what of the student's code ``drive`` is given
+    step_cost = 2.0  # [-] a control step costs about this many of the core lab's (the grader's time limit scales)
     measures_returned = True  # ``measure`` also reads what the student's code returned
 
     @property
@@ -271,6 +272,7 @@ class FlatToolPress(Experiment):
     use_run_function: bool = False
     variant: dict | None = None
     kind = "flat_tool_press"
+    step_cost = 4.0  # the sensor's wrench, the CoP and (in run_multi_contact) every contact force, each step
 
     @property
     def episode(self):
@@ -326,6 +328,7 @@ class ContactReadings(Experiment):
     surface_z: tuple[float, ...] = ()
     variant: dict | None = None
     kind = "contact_readings"
+    step_cost = 4.0
 
     @property
     def episode(self):

@@ -196,7 +196,7 @@ class Context:
 
     def _run(self, experiment, spec) -> Run:
         limits = self.sandbox.limits
-        per_step = limits.seconds_per_step
+        per_step = limits.seconds_per_step * getattr(experiment, "step_cost", 1.0)  # heavier steps get more time
         if "ForceController" in self.sandbox.substitutes:
             per_step *= 4  # a round trip to the grader's reference ForceController at every step
         timeout = limits.seconds_per_request + per_step * experiment.max_steps
