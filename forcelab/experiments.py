@@ -21,7 +21,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from forcelab import metrics, scene, sim, tasks
+from forcelab import manifest, metrics, scene, sim, tasks
 
 DT = 0.002  # [s] the scene's timestep; the lab's functions take it as ``dt``
 
@@ -44,9 +44,9 @@ class Lab:
 
     @classmethod
     def from_modules(cls) -> Lab:
-        """From the modules ``impedance_controller``, ``force_controller``, ``surface_following`` on ``sys.path``."""
+        """From the lab's student modules (the manifest's) found on ``sys.path``."""
         namespace = {}
-        for module_name in ("impedance_controller", "force_controller", "surface_following"):
+        for module_name in manifest.LAB07.module_names:
             try:
                 module = importlib.import_module(module_name)
             except ImportError:

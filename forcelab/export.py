@@ -25,24 +25,15 @@ import sys
 import tokenize
 from pathlib import Path
 
-MODULES = ("impedance_controller", "force_controller", "surface_following")
-NOTEBOOKS = (
-    "01_force_sensing.ipynb",
-    "02_jacobian.ipynb",
-    "03_impedance_control.ipynb",
-    "04_force_control.ipynb",
-    "05_surface_following.ipynb",
-    "06_analysis.ipynb",
-)
+from forcelab import manifest
+
+# The lab's (``lab07``'s) student modules and notebooks, as the manifest declares them.
+MODULES = manifest.LAB07.module_names
+NOTEBOOKS = manifest.LAB07.notebook_files
 # The extension assignment (lab07_extensions): its notebooks export their own modules and import the core ones.
-EXTENSION_MODULES = ("admittance_controller", "variable_impedance", "force_estimation", "multi_contact")
-EXTENSION_NOTEBOOKS = (
-    "07_admittance_control.ipynb",
-    "08_variable_impedance.ipynb",
-    "09_sensorless_force.ipynb",
-    "10_multi_contact.ipynb",
-)
-ASSIGNMENT_NOTEBOOKS = {"lab07": NOTEBOOKS, "lab07_extensions": EXTENSION_NOTEBOOKS}
+EXTENSION_MODULES = manifest.LAB07_EXTENSIONS.module_names
+EXTENSION_NOTEBOOKS = manifest.LAB07_EXTENSIONS.notebook_files
+ASSIGNMENT_NOTEBOOKS = {assignment.name: assignment.notebook_files for assignment in manifest.ASSIGNMENTS.values()}
 EXPORT_MARKER = re.compile(r"^\s*#\s*forcelab:\s*export to\s+([A-Za-z_][A-Za-z0-9_]*)\.py\s*$")
 SOLUTION_MARKERS = ("### BEGIN SOLUTION", "### END SOLUTION")
 
@@ -146,7 +137,7 @@ def module_sources(notebook_dir: Path, strip_solution_markers: bool = True) -> d
     """
     notebook_dir = Path(notebook_dir)
     parts: dict[str, list[tuple[str, str]]] = {}
-    for name in NOTEBOOKS + EXTENSION_NOTEBOOKS:
+    for name in manifest.all_notebook_files():  # every assignment's, in order: a folder may hold several
         path = notebook_dir / name
         if not path.exists():
             continue
@@ -190,7 +181,7 @@ def use_student_code(notebook_dir: str | Path = ".", quiet: bool = False) -> dic
     if str(notebook_dir) not in sys.path:
         sys.path.insert(0, str(notebook_dir))
     importlib.invalidate_caches()
-    for module in MODULES + EXTENSION_MODULES:  # in dependency order, so a reload sees its fresh imports
+    for module in manifest.all_module_names():  # in dependency order, so a reload sees its fresh imports
         if module in sys.modules and module in written:
             importlib.reload(sys.modules[module])
     if not quiet:

@@ -28,15 +28,9 @@ import types
 import mujoco
 import numpy as np
 
-from forcelab import confine, experiments, scene, sim, wire
+from forcelab import confine, experiments, manifest, scene, sim, wire
 
-MODULE_ORDER = (
-    "impedance_controller",
-    "force_controller",
-    "surface_following",
-    "force_estimation",  # lab07_extensions, notebook 09
-    "multi_contact",  # lab07_extensions, notebook 10
-)
+MODULE_ORDER = manifest.all_module_names()  # every student module of every assignment, in dependency order
 MAX_RETURNED_VALUES = 2_000_000  # floats a returned history may hold before it is dropped
 CELL_TIME_LIMIT = 10.0  # [s] a cell of top-level code that runs longer is interrupted and skipped
 
@@ -114,18 +108,19 @@ class Harness:
         sys.path.insert(0, self.student_dir)
         report = {}
         requested = message.get("modules") or {}
-        remote_force_controller = bool(self.substitutes.get("ForceController", {}).get("remote"))
+        # a module whose part the grader answers remotely is not the student's: its cells are not run
+        remote_modules = {
+            module for spec in self.substitutes.values() if spec.get("remote") for module in spec.get("install_in", ())
+        }
         for name in MODULE_ORDER:
-            if name not in requested and not (name == "force_controller" and remote_force_controller):
+            if name not in requested and name not in remote_modules:
                 continue  # not part of this criterion (or not submitted): importing it fails, as it should
-            cells = requested.get(name)
+            cells = [] if name in remote_modules else requested.get(name)
             module = types.ModuleType(name)
             path = os.path.join(self.student_dir, f"{name}.py")
             module.__file__ = path
             sys.modules[name] = module
             errors = []
-            if name == "force_controller" and remote_force_controller:
-                cells = []  # graded with the grader's ForceController: the student's file is not needed (nor run)
             with open(path, "w", encoding="utf-8") as handle:
                 handle.write("\n\n".join(cells))
             line = 1
@@ -149,24 +144,24 @@ class Harness:
         self.load_report = report
         return {"modules": report, "confinement": self.confinement}
 
-    def _substitute_code(self, name: str):
-        """A substitute the grader sent as code (public material such as the lab text's Jacobian)."""
+    def _stand_in(self, name: str):
+        """The stand-in for a failed part: public code the grader sent, or a proxy the grader's reference answers."""
+        spec = self.substitutes[name]
+        if spec.get("remote"):
+            return REMOTE_STAND_INS[name](self)
         namespace: dict = {}
-        exec(compile(self.substitutes[name]["code"], f"<grader substitute {name}>", "exec"), namespace)  # noqa: S102
+        exec(compile(spec["code"], f"<grader substitute {name}>", "exec"), namespace)  # noqa: S102
         return namespace[name]
 
     def _install_substitutes(self, module_name: str, module: types.ModuleType) -> None:
         """Replace a failed part in the modules that define or import it, before later modules import it."""
-        if "compute_jacobian" in self.substitutes and module_name in ("impedance_controller", "force_controller"):
-            module.compute_jacobian = self._substitute_code("compute_jacobian")
-        if "ForceController" in self.substitutes and module_name == "force_controller":
-            module.ForceController = make_remote_force_controller(self)
+        for name, spec in self.substitutes.items():
+            if module_name in spec.get("install_in", ()):
+                setattr(module, name, self._stand_in(name))
 
     def _install_substitutes_in_namespace(self) -> None:
-        if "compute_jacobian" in self.substitutes:
-            self.namespace["compute_jacobian"] = self._substitute_code("compute_jacobian")
-        if "ForceController" in self.substitutes:
-            self.namespace["ForceController"] = make_remote_force_controller(self)
+        for name in self.substitutes:
+            self.namespace[name] = self._stand_in(name)
 
     def lab(self) -> experiments.Lab:
         return experiments.Lab.from_namespace(self.namespace)
@@ -393,6 +388,10 @@ def make_remote_force_controller(harness: Harness):
 
     RemoteForceController.__name__ = "ForceController"
     return RemoteForceController
+
+
+# The parts whose stand-in the grader's reference answers call by call (``stand_in="remote"`` in the manifest).
+REMOTE_STAND_INS = {"ForceController": make_remote_force_controller}
 
 
 def serve(harness: Harness) -> None:

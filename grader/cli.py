@@ -20,7 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from grader.rubric import CRITERIA
+from grader.rubric import CRITERIA, MAX_TOTAL, TITLES
 
 
 def _err(*parts) -> None:
@@ -102,16 +102,10 @@ def _report_failures(result: dict) -> int:
 def print_class_table(course_root: Path, assignment: str) -> None:
     from grader import course
 
-    short = {
-        "jacobian": "Jacobian",
-        "impedance": "Impedance",
-        "force_control": "Force",
-        "surface_following": "Surface",
-        "analysis": "Analysis",
-    }
+    short = {name: title.split()[0] for name, title in TITLES.items()}  # "Jacobian computation" -> "Jacobian"
     header = f"{'student':<22}" + "".join(f"{short[n]:>10}" for n in CRITERIA) + f"{'total':>8}"
     print(header)
-    print(f"{'(max)':<22}" + "".join(f"{CRITERIA[n]:>10.0f}" for n in CRITERIA) + f"{100:>8}")
+    print(f"{'(max)':<22}" + "".join(f"{CRITERIA[n]:>10.0f}" for n in CRITERIA) + f"{MAX_TOTAL:>8.0f}")
     print("-" * len(header))
     for row in course.class_table(course_root, assignment):
         if row["total"] is None:

@@ -1,19 +1,127 @@
-"""The bundled example class of the main job: eight students, each with a realistic mistake (or none).
+"""The bundled example class of the main job, and submissions made from the instructor's code.
 
-Their code is the instructor's solution with one of the bank's bugs
-(``tests/bank/variants.py``) written into the release notebooks, as a student
-would have typed it; their analysis answers are the numbers their own code
-gives, as an honest student copies them (one student copied a friend's).
+* :func:`student_notebooks`: what a student hands in: the release notebooks with
+  the instructor's solution cells filled in, with a mistake patched in;
+* :func:`make_example_class`: a fresh course whose students submitted through
+  nbgrader's exchange (release, fetch, submit, collect);
+* :func:`build`: the main job's class of eight students, each with a realistic
+  mistake (or none): :data:`grader.examples.MISTAKES` written into the release
+  notebooks, as a student would have typed it; their analysis answers are the
+  numbers their own code gives, as an honest student copies them (one student
+  copied a friend's).
 """
 
 from __future__ import annotations
 
-import importlib.util
-import sys
+import shutil
 import tempfile
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from grader import course, examples, lifetime
+import nbformat
+
+from forcelab import export
+from grader import examples, lifetime
+from grader.coursedir import nbgrader
+from grader.layout import ASSIGNMENT, CONFIG_FILE, COURSE_ROOT
+
+
+def student_notebooks(
+    course_root: Path,
+    assignment: str,
+    patches: Iterable[tuple[str, str, str]] = (),
+    answers: dict | None = None,
+    blank: bool = False,
+) -> dict[str, dict]:
+    """What a student hands in: the release notebooks with every solution cell filled in.
+
+    The filled cells are the instructor's solution cells (markers removed)
+    with ``patches`` applied: (module, old text, new text), as in the bank.
+    ``blank`` leaves the stubs in place (a student who did nothing).
+    """
+    source_dir = Path(course_root) / "source" / assignment
+    release_dir = Path(course_root) / "release" / assignment
+    sources = {p.name: nbformat.read(p, as_version=4) for p in sorted(source_dir.glob("*.ipynb"))}
+    solutions = {}
+    for notebook in sources.values():
+        for cell in notebook.cells:
+            grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
+            if cell.metadata.get("nbgrader", {}).get("solution") and grade_id:
+                solutions[grade_id] = cell
+    remaining = list(patches)
+    result = {}
+    for name in sorted(p.name for p in release_dir.glob("*.ipynb")):
+        notebook = nbformat.read(release_dir / name, as_version=4)
+        for cell in notebook.cells:
+            grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
+            if blank or grade_id not in solutions:
+                continue
+            text = "\n".join(
+                line for line in solutions[grade_id].source.splitlines() if line.strip() not in export.SOLUTION_MARKERS
+            )
+            module = export.export_target(cell)
+            for patch in list(remaining):
+                patch_module, old, new = patch
+                if patch_module == module and old in text:
+                    text = text.replace(old, new)
+                    remaining.remove(patch)
+            if answers is not None and export.answers_cell({"cells": [cell]}) is cell:
+                text = "# forcelab: answers\nANSWERS = " + repr(answers)
+            cell.source = text
+        result[name] = notebook
+    if remaining:
+        raise ValueError(f"patches that match no solution cell: {remaining}")
+    return result
+
+
+# -- the example class ---------------------------------------------------------
+
+
+def make_example_class(
+    destination: Path, students: dict[str, dict], assignment: str = ASSIGNMENT, log: Callable[[str], None] = print
+) -> Path:
+    """A fresh course at ``destination`` whose ``students`` submitted through nbgrader's exchange.
+
+    ``students``: {student id: {"patches": [...], "answers": {...} | None, "blank": bool,
+    "corrupt": [notebook names to truncate]}}.
+    """
+    destination = Path(destination).resolve()
+    if destination.exists():
+        shutil.rmtree(destination)
+    (destination / "source").mkdir(parents=True)
+    shutil.copytree(COURSE_ROOT / "source" / assignment, destination / "source" / assignment)
+    config = (COURSE_ROOT / CONFIG_FILE).read_text(encoding="utf-8")
+    exchange = destination / "exchange"
+    exchange.mkdir()
+    config += (
+        f"\n# the example class's exchange folder (nbgrader release/fetch/submit/collect)\n"
+        f"c.Exchange.root = {str(exchange)!r}\nc.ExchangeCollect.check_owner = False\n"
+    )
+    (destination / CONFIG_FILE).write_text(config, encoding="utf-8")
+    log(f"course {destination}: generating the release with nbgrader")
+    nbgrader(destination, "generate_assignment", assignment, "--force")
+    nbgrader(destination, "release_assignment", assignment, "--force")
+    homes = destination / "student_homes"
+    for student, plan in students.items():
+        home = homes / student
+        home.mkdir(parents=True)
+        shutil.copy(destination / CONFIG_FILE, home / CONFIG_FILE)  # the exchange location
+        nbgrader(home, "fetch_assignment", assignment, "--course", "forcelab")
+        work = home / assignment
+        notebooks = student_notebooks(
+            destination, assignment, plan.get("patches", ()), plan.get("answers"), plan.get("blank", False)
+        )
+        for name, notebook in notebooks.items():
+            nbformat.write(notebook, work / name)
+        for name in plan.get("corrupt", ()):
+            text = (work / name).read_text(encoding="utf-8")
+            (work / name).write_text(text[: len(text) // 2], encoding="utf-8")  # a save cut short
+        nbgrader(home, "submit", assignment, "--course", "forcelab", f"--student={student}")
+        log(f"  {student}: fetched, worked, submitted")
+    nbgrader(destination, "collect", assignment, "--update")
+    log(f"collected {len(students)} submissions into {destination / 'submitted'}")
+    return destination
+
 
 STUDENTS = {
     "ada_correct": None,  # the reference, analysis included
@@ -28,35 +136,22 @@ STUDENTS = {
 COPIED_ANSWERS = {"dana_dead_integral"}  # reported the reference's numbers instead of her own
 
 
-def _bank():
-    """The bank of variants lives with the tests; load it from the repository."""
-    name = "forcelab_bank_variants"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, course.REPO_ROOT / "tests" / "bank" / "variants.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
 def _answers(args):
     name, patches = args
-    bank = _bank()
     with tempfile.TemporaryDirectory() as scratch:
-        folder = bank.materialize(bank.Variant(name, None, "", tuple(patches)), Path(scratch))
+        folder = examples.patched_reference(patches, Path(scratch) / name)
         return name, examples.measure_answers(folder)
 
 
 def build(destination: Path, log=print, jobs: int = 2) -> Path:
-    bank = _bank()
     plans, to_measure = {}, []
-    for student, variant_name in STUDENTS.items():
-        if variant_name == "blank":
+    for student, mistake in STUDENTS.items():
+        if mistake == "blank":
             plans[student] = {"blank": True}
             continue
-        patches = bank.VARIANTS[variant_name].patches if variant_name else ()
+        patches = examples.MISTAKES[mistake] if mistake else ()
         plans[student] = {"patches": patches, "answers": None}
-        if variant_name and student not in COPIED_ANSWERS:
+        if mistake and student not in COPIED_ANSWERS:
             to_measure.append((student, patches))
     log(f"measuring the analysis answers of {len(to_measure)} students with their own code")
     pool = lifetime.worker_pool(jobs)
@@ -67,4 +162,4 @@ def build(destination: Path, log=print, jobs: int = 2) -> Path:
         lifetime.stop_pool(pool)
         raise
     pool.shutdown()
-    return course.make_example_class(destination, plans, log=log)
+    return make_example_class(destination, plans, log=log)

@@ -1,8 +1,11 @@
-"""Example submissions: the analysis answers an honest student would hand in, and notebook-form submissions.
+"""Example submissions: realistic mistakes, the analysis answers an honest student would hand in, answer notebooks.
 
 Used by the grader's bank tests and by the bundled example class of the
-main job. ``measure_answers`` runs the analysis notebook's experiments with a
-submission's own code, exactly as a student does in ``06_analysis.ipynb``,
+main job (:mod:`grader.example_class`): :data:`MISTAKES` are text patches to
+the reference (``solutions/``), as a student would have typed them, and
+:func:`patched_reference` writes the reference with some of them applied.
+:func:`measure_answers` runs the analysis notebook's experiments with a
+submission's own code, exactly as a student does in the analysis notebook,
 and reports the numbers; the grader then has to reproduce them.
 """
 
@@ -11,9 +14,71 @@ from __future__ import annotations
 import json
 import math
 import pprint
+import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from forcelab import manifest
+from grader import layout
+
+# The example class's mistakes (the bank, tests/bank/variants.py, grades each of them too):
+# name -> ((module, text in the reference, what the student wrote instead), ...)
+MISTAKES: dict[str, tuple[tuple[str, str, str], ...]] = {
+    "jacobian_rows_swapped": (
+        ("impedance_controller", "return np.vstack([jac_pos, jac_rot])", "return np.vstack([jac_rot, jac_pos])"),
+    ),
+    "q_null_zeros": (
+        (
+            "impedance_controller",
+            "self.q_null = model.key_qpos[home].copy() if home >= 0 else data.qpos.copy()  # [rad]",
+            "self.q_null = np.zeros(model.nv)",
+        ),
+    ),
+    "torques_not_clipped": (
+        ("impedance_controller", "        return np.clip(tau, self.tau_min, self.tau_max)", "        return tau"),
+    ),
+    "raw_sensor_reading": (
+        (
+            "impedance_controller",
+            "    p_tip_world = data.xpos[ee_body_id]\n",
+            "    return np.concatenate([data.sensordata[0:3], data.sensordata[3:6]])\n"
+            "    p_tip_world = data.xpos[ee_body_id]\n",
+        ),
+    ),
+    "integral_never_accumulates": (
+        (
+            "force_controller",
+            "self.force_integral = np.clip(self.force_integral + F_error * dt, -limit, limit)",
+            "self.force_integral = np.clip(F_error * dt, -limit, limit)",
+        ),
+    ),
+    "surface_following_ignores_path": (
+        ("surface_following", "step(start + (end - start) * k / steps_per_point)", "step(path_xy[0])"),
+    ),
+}
+
+
+def patched_reference(
+    patches, out_dir: Path, source: Path = layout.SOLUTIONS, label: str = "patched", assignment=manifest.LAB07
+) -> Path:
+    """The student modules of ``source`` (default: the reference) in ``out_dir``, with ``patches`` applied.
+
+    A patch (module, old text, new text) must match exactly once: a patch that
+    no longer applies (the reference changed) is refused, naming ``label``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for module in assignment.module_names:
+        shutil.copyfile(Path(source) / f"{module}.py", out_dir / f"{module}.py")
+    for module, old, new in patches:
+        path = out_dir / f"{module}.py"
+        text = path.read_text(encoding="utf-8")
+        if text.count(old) != 1:
+            raise ValueError(f"{label}: {old!r} occurs {text.count(old)} times in {module}.py")
+        path.write_text(text.replace(old, new), encoding="utf-8")
+    return out_dir
+
 
 Q1_GAINS = [800.0, 50.0, round(2 * math.sqrt(800.0 * 6.0), 3), 10.0]
 Q2_SOFT = [200.0, 20.0, 40.0, 4.0]
@@ -64,7 +129,7 @@ def measure_answers(code_dir: Path, wrong_choices: bool = False) -> dict:
 
 
 def answers_notebook(answers: dict) -> dict:
-    """A minimal ``06_analysis.ipynb`` (nbformat 4 JSON) holding just the answer cell."""
+    """A minimal analysis notebook (nbformat 4 JSON) holding just the answer cell."""
     source = "# forcelab: answers\nANSWERS = " + pprint.pformat(answers, sort_dicts=False, width=100) + "\n"
     return {
         "cells": [

@@ -20,14 +20,11 @@ from nbgrader.coursedir import CourseDirectory
 from nbgrader.preprocessors import DeduplicateIds, NbGraderPreprocessor, OverwriteCells
 from nbgrader.utils import is_grade
 
+from forcelab import manifest
 from grader import feedback, records
-from grader.rubric import CRITERIA
+from grader.records import records_dir  # lives with the records; importable from here too
 
-CELL_PREFIX = "autograder_"
-
-
-def records_dir(course_root: str | Path, assignment: str) -> Path:
-    return Path(course_root) / ".forcelab" / "records" / assignment
+CELL_PREFIX = manifest.AUTOGRADER_CELL_PREFIX
 
 
 class GradeWithForceLab(NbGraderPreprocessor):
@@ -40,12 +37,13 @@ class GradeWithForceLab(NbGraderPreprocessor):
         submitted = Path(coursedir.format_path(coursedir.submitted_directory, student, assignment))
         record = records.load_or_grade(records_dir(coursedir.root, assignment), student, submitted)
         criteria = record["grade"]["criteria"]
+        known = manifest.get(assignment).criterion_names if assignment in manifest.ASSIGNMENTS else ()
         for cell in nb.cells:
             grade_id = cell.metadata.get("nbgrader", {}).get("grade_id", "")
             if cell.cell_type != "code" or not is_grade(cell) or not grade_id.startswith(CELL_PREFIX):
                 continue
             name = grade_id[len(CELL_PREFIX) :]
-            if name not in CRITERIA or name not in criteria:
+            if name not in known or name not in criteria:
                 continue
             result = criteria[name]
             points = float(cell.metadata["nbgrader"]["points"])

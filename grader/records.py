@@ -16,8 +16,9 @@ import time
 import traceback
 from pathlib import Path
 
+from forcelab import manifest
 from grader import feedback, grade, storage, submission
-from grader.rubric import CRITERIA, Grade, not_graded
+from grader.rubric import nothing_graded
 
 RECORD_VERSION = 1
 
@@ -63,18 +64,22 @@ def grade_record(path: Path, isolated: bool = True, limits=None) -> dict:
         record["plots"] = {name: feedback.criterion_plots(value) for name, value in result.criteria.items()}
         record["seconds"] = {name: round(value.seconds, 3) for name, value in result.criteria.items()}
     except submission.SubmissionError as error:
-        result = Grade({name: not_graded(name, str(error)) for name in CRITERIA})
+        result = nothing_graded(str(error), manifest.assignment_for(path).name)
         record["error"] = str(error)
         record["plots"] = {}
     except Exception as error:  # noqa: BLE001 - a grader bug must not lose the student's row; it is logged
-        result = Grade(
-            {name: not_graded(name, "the grader failed on this submission; tell your instructor") for name in CRITERIA}
-        )
+        reason = "the grader failed on this submission; tell your instructor"
+        result = nothing_graded(reason, manifest.assignment_for(path).name)
         record["error"] = "".join(traceback.format_exception(error))
         record["plots"] = {}
     record["grade"] = result.as_dict()
     record["seconds_total"] = round(time.perf_counter() - started, 3)
     return record
+
+
+def records_dir(course_root: str | Path, assignment: str) -> Path:
+    """Where a course keeps the grade records of an assignment (one JSON file per student)."""
+    return Path(course_root) / ".forcelab" / "records" / assignment
 
 
 def record_path(records_dir: Path, student: str) -> Path:

@@ -14,8 +14,10 @@ import sys
 import types
 from pathlib import Path
 
+from forcelab import manifest
+
 SOLUTIONS_DIR = Path(os.environ.get("FORCELAB_SOLUTIONS", Path(__file__).resolve().parent.parent / "solutions"))
-MODULES = ("impedance_controller", "force_controller", "surface_following")
+MODULES = manifest.LAB07.module_names
 
 
 def module_sources(solutions_dir: Path = SOLUTIONS_DIR) -> dict[str, str]:

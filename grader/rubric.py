@@ -1,25 +1,15 @@
-"""The lab's rubric as data, and the result types every check returns."""
+"""The lab's rubric (read from :mod:`forcelab.manifest`), and the result types every check returns."""
 
 from __future__ import annotations
 
 import dataclasses
 
-# The lab text's rubric: criterion -> points. All 100 points are scored automatically.
-CRITERIA = {
-    "jacobian": 15.0,
-    "impedance": 25.0,
-    "force_control": 25.0,
-    "surface_following": 20.0,
-    "analysis": 15.0,
-}
-TITLES = {
-    "jacobian": "Jacobian computation",
-    "impedance": "Impedance controller",
-    "force_control": "Force controller",
-    "surface_following": "Surface following",
-    "analysis": "Analysis",
-}
-MAX_TOTAL = sum(CRITERIA.values())
+from forcelab import manifest
+
+# The lab text's rubric, from the lab manifest: criterion -> points. All 100 points are scored automatically.
+CRITERIA = manifest.LAB07.points
+TITLES = manifest.LAB07.titles
+MAX_TOTAL = manifest.LAB07.max_total
 
 
 @dataclasses.dataclass
@@ -63,20 +53,31 @@ class CriterionResult:
 class Grade:
     criteria: dict[str, CriterionResult]
     isolation: dict = dataclasses.field(default_factory=dict)  # how the student's code was confined (for instructors)
+    assignment: str = manifest.DEFAULT  # whose rubric (the manifest's assignment)
 
     @property
     def total(self) -> float:
         return round(sum(result.score for result in self.criteria.values()), 3)
 
     def as_dict(self) -> dict:
+        rubric = manifest.get(self.assignment)
         return {
             "total": float(self.total),
-            "max_total": int(MAX_TOTAL),
-            "criteria": {name: self.criteria[name].as_dict() for name in CRITERIA if name in self.criteria},
+            "max_total": int(rubric.max_total),
+            "criteria": {
+                name: self.criteria[name].as_dict() for name in rubric.criterion_names if name in self.criteria
+            },
             "isolation": self.isolation,
         }
 
 
-def not_graded(name: str, reason: str) -> CriterionResult:
+def not_graded(name: str, reason: str, assignment: str = manifest.DEFAULT) -> CriterionResult:
     """A criterion that could not be graded at all: every point lost, with the reason."""
-    return CriterionResult(name, CRITERIA[name], [CheckResult("not graded", 0.0, CRITERIA[name], reason)])
+    points = manifest.get(assignment).criterion(name).points
+    return CriterionResult(name, points, [CheckResult("not graded", 0.0, points, reason)])
+
+
+def nothing_graded(reason: str, assignment: str = manifest.DEFAULT) -> Grade:
+    """A grade in which no criterion could be graded (every point lost, with the reason)."""
+    names = manifest.get(assignment).criterion_names
+    return Grade({name: not_graded(name, reason, assignment) for name in names}, assignment=assignment)

@@ -42,14 +42,19 @@ class Check:
     name: str
     points: float
     function: Callable[[Context], Outcome]
-    needed_by: tuple[str, ...] = ()  # later criteria that substitute the reference when this check fails
+    decides: tuple[str, ...] = ()  # parts (manifest ``Part``) that stand in for later criteria when this fails
 
 
-def check(name: str, points: float, registry: list, needed_by: tuple[str, ...] = ()):
-    """Register ``function(ctx) -> Outcome`` as a check worth ``points`` in ``registry``."""
+def check(name: str, points: float, registry: list, decides: tuple[str, ...] = ()):
+    """Register ``function(ctx) -> Outcome`` as a check worth ``points`` in ``registry``.
+
+    ``decides``: the parts of the student's code (``compute_jacobian``, ``ForceController``)
+    that this check tests for the later criteria that need them: when it fails, those
+    criteria are graded with the part's stand-in (see :mod:`forcelab.manifest`).
+    """
 
     def register(function):
-        registry.append(Check(name, points, function, needed_by))
+        registry.append(Check(name, points, function, decides))
         return function
 
     return register

@@ -10,11 +10,18 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from forcelab import export
+from forcelab import export, manifest
 from grader import layout
 
 MODULES = export.MODULES
-RELEASE = layout.COURSE_ROOT / "release" / layout.ASSIGNMENT  # the student release: the given code of each notebook
+
+
+def release_dir(assignment: str = manifest.DEFAULT) -> Path:
+    """The student release of an assignment in the repository's course: the given code of each notebook."""
+    return layout.COURSE_ROOT / "release" / assignment
+
+
+RELEASE = release_dir()
 
 
 @dataclasses.dataclass
@@ -25,6 +32,7 @@ class Submission:
     answers: dict | None = None
     answers_problem: str | None = None  # why ``answers`` is None
     problems: list[str] = dataclasses.field(default_factory=list)  # unreadable files and the like
+    assignment: str = manifest.DEFAULT  # the manifest's assignment these files belong to
 
     def modules_for(self, names) -> dict[str, list[str]]:
         return {name: self.modules[name] for name in names if name in self.modules}
@@ -36,34 +44,36 @@ class SubmissionError(ValueError):
 
 def load(path: str | Path) -> Submission:
     path = Path(path)
+    lab = manifest.assignment_for(path)
     if path.is_file() and path.suffix == ".ipynb":
-        return _from_notebooks(path, [path])
+        return _from_notebooks(path, [path], lab)
     if path.is_dir():
-        notebooks = [path / name for name in export.NOTEBOOKS if (path / name).exists()]
-        artifacts = {name: path / f"{name}.py" for name in MODULES if (path / f"{name}.py").exists()}
-        code_notebooks = [p for p in notebooks if p.name != export.NOTEBOOKS[-1]]
+        notebooks = [path / name for name in lab.notebook_files if (path / name).exists()]
+        artifacts = {name: path / f"{name}.py" for name in lab.module_names if (path / f"{name}.py").exists()}
+        analysis = {notebook.file for notebook in lab.notebooks_with_role(manifest.ANALYSIS)}
+        code_notebooks = [p for p in notebooks if p.name not in analysis]
         if code_notebooks or (notebooks and not artifacts):
             # the notebooks are the submission; .py files beside them were built from them (maybe stale)
-            return _from_notebooks(path, notebooks)
+            return _from_notebooks(path, notebooks, lab)
         if artifacts:
-            submission = _from_code(path, artifacts)
+            submission = _from_code(path, artifacts, lab)
             if notebooks:  # code from an editor, analysis in its notebook
-                answers = _from_notebooks(path, notebooks)
+                answers = _from_notebooks(path, notebooks, lab)
                 submission.answers, submission.answers_problem = answers.answers, answers.answers_problem
                 submission.problems.extend(answers.problems)
             return submission
         others = sorted(p.name for p in path.glob("*.ipynb"))
         if others:
-            return _from_notebooks(path, [path / name for name in others])
+            return _from_notebooks(path, [path / name for name in others], lab)
         raise SubmissionError(
-            f"{path} holds none of the lab's notebooks ({', '.join(export.NOTEBOOKS)}) "
-            f"and none of its code files ({', '.join(m + '.py' for m in MODULES)})"
+            f"{path} holds none of the lab's notebooks ({', '.join(lab.notebook_files)}) "
+            f"and none of its code files ({', '.join(m + '.py' for m in lab.module_names)})"
         )
     raise SubmissionError(f"{path} is neither a notebook nor a folder")
 
 
-def _from_notebooks(root: Path, notebooks: list[Path]) -> Submission:
-    submission = Submission(root, "notebooks", {})
+def _from_notebooks(root: Path, notebooks: list[Path], lab: manifest.Assignment) -> Submission:
+    submission = Submission(root, "notebooks", {}, assignment=lab.name)
     answers_seen = False
     cells_by_notebook: dict[str, dict[str, list[str]]] = {}  # notebook -> module -> the student's cells
     for path in notebooks:
@@ -73,7 +83,7 @@ def _from_notebooks(root: Path, notebooks: list[Path]) -> Submission:
             submission.problems.append(str(error))
             continue
         cells_by_notebook[path.name] = {
-            module: cells for module, cells in export.exported_code(notebook).items() if module in MODULES
+            module: cells for module, cells in export.exported_code(notebook).items() if module in lab.module_names
         }
         if export.answers_cell(notebook) is not None:
             answers_seen = True
@@ -82,14 +92,17 @@ def _from_notebooks(root: Path, notebooks: list[Path]) -> Submission:
                 submission.answers_problem = None
             except export.AnswersError as error:
                 submission.answers, submission.answers_problem = None, f"{path.name}: {error}"
-    submission.modules = _merge_with_given_code(cells_by_notebook, [path.name for path in notebooks])
+    submission.modules = _merge_with_given_code(cells_by_notebook, [path.name for path in notebooks], lab)
     if not answers_seen and submission.answers_problem is None:
-        unreadable = [p for p in submission.problems if "06_analysis" in p]
+        analysis = [notebook.file for notebook in lab.notebooks_with_role(manifest.ANALYSIS)]
+        unreadable = [p for p in submission.problems if any(p.startswith(f"{name} ") for name in analysis)]
         submission.answers_problem = unreadable[0] if unreadable else "the analysis answers were not submitted"
     return submission
 
 
-def _merge_with_given_code(cells_by_notebook: dict[str, dict[str, list[str]]], submitted: list[str]):
+def _merge_with_given_code(
+    cells_by_notebook: dict[str, dict[str, list[str]]], submitted: list[str], lab: manifest.Assignment
+):
     """Each module's cells in the lab's order; where a notebook was not submitted, its given code.
 
     A module is built from several notebooks (``impedance_controller`` from 01-03; its imports are in
@@ -99,21 +112,22 @@ def _merge_with_given_code(cells_by_notebook: dict[str, dict[str, list[str]]], s
     touch stays missing. Notebooks with other names keep their order and get nothing added.
     """
     student_modules = {module for cells in cells_by_notebook.values() for module in cells}
-    partial = set(submitted) <= set(export.NOTEBOOKS) and set(submitted) != set(export.NOTEBOOKS)
-    order = list(export.NOTEBOOKS) if partial else list(cells_by_notebook)
+    everything = set(lab.notebook_files)
+    partial = set(submitted) <= everything and set(submitted) != everything
+    order = list(lab.notebook_files) if partial else list(cells_by_notebook)
     modules: dict[str, list[str]] = {}
     for name in order:
-        cells = cells_by_notebook[name] if name in cells_by_notebook else _given_cells(name)
+        cells = cells_by_notebook[name] if name in cells_by_notebook else _given_cells(name, lab.name)
         for module in student_modules:
             if module in cells:
                 modules.setdefault(module, []).extend(cells[module])
     return modules
 
 
-def _given_cells(notebook_name: str) -> dict[str, list[str]]:
+def _given_cells(notebook_name: str, assignment: str) -> dict[str, list[str]]:
     """{module: [code]} of the locked (non-solution) export cells of one release notebook; {} without one."""
     try:
-        notebook = export.read_notebook(RELEASE / notebook_name)
+        notebook = export.read_notebook(release_dir(assignment) / notebook_name)
     except (export.NotebookError, OSError):
         return {}
     locked = [
@@ -125,8 +139,10 @@ def _given_cells(notebook_name: str) -> dict[str, list[str]]:
     return export.exported_code({**notebook, "cells": locked})
 
 
-def _from_code(root: Path, artifacts: dict[str, Path]) -> Submission:
-    submission = Submission(root, "code", {}, answers_problem="not submitted (code files carry no analysis)")
+def _from_code(root: Path, artifacts: dict[str, Path], lab: manifest.Assignment) -> Submission:
+    submission = Submission(
+        root, "code", {}, answers_problem="not submitted (code files carry no analysis)", assignment=lab.name
+    )
     for module, path in artifacts.items():
         try:
             submission.modules[module] = [path.read_text(encoding="utf-8", errors="replace")]

@@ -4,8 +4,12 @@
 lab text's own four lines (public material), and it is called several times
 per control step, too often for a round trip to the grader. The reference
 ForceController is never sent: it runs here, answering remote calls
-(:class:`grader.sandbox.ReferenceService`).
+(:class:`grader.sandbox.ReferenceService`). Which parts may stand in, for
+which criteria, and where they are installed is the manifest's
+(:mod:`forcelab.manifest`, ``Assignment.parts``).
 """
+
+from forcelab import manifest
 
 COMPUTE_JACOBIAN = """
 import mujoco as _mujoco
@@ -20,11 +24,15 @@ def compute_jacobian(model, data, body_id):
 """
 
 
-def for_parts(parts) -> dict:
-    """The ``substitutes`` field of a load request for the named failed parts."""
+CODE = {"compute_jacobian": COMPUTE_JACOBIAN}  # the stand-ins sent as code (``stand_in="code"`` in the manifest)
+
+
+def for_parts(parts, assignment: manifest.Assignment = manifest.LAB07) -> dict:
+    """The ``substitutes`` field of a load request for the named failed parts (in the manifest's order)."""
     substitutes = {}
-    if "compute_jacobian" in parts:
-        substitutes["compute_jacobian"] = {"code": COMPUTE_JACOBIAN}
-    if "ForceController" in parts:
-        substitutes["ForceController"] = {"remote": True}
+    for part in assignment.parts:
+        if part.name not in parts:
+            continue
+        how = {"remote": True} if part.stand_in == "remote" else {"code": CODE[part.name]}
+        substitutes[part.name] = {**how, "install_in": list(part.install_in)}
     return substitutes

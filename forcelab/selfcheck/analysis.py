@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from forcelab import experiments, export, scene, tasks
+from forcelab import experiments, export, manifest, scene, tasks
 from forcelab.export import ANSWERS_MARKER, cell_source, read_notebook
 from forcelab.selfcheck._common import Report
 
-NOTEBOOK = "06_analysis.ipynb"
+NOTEBOOK = manifest.LAB07.analysis_notebook.file  # the notebook whose answer cell is graded
 K_POS_RANGE = (100.0, 3000.0)  # [N/m] allowed translational stiffness in q1 and q2
 Q3_FORCE_RANGE = (5.0, 20.0)  # [N]
 CHOICES = {

@@ -33,7 +33,7 @@ from grader.runner import Outcome, StudentError, check, fmt, history_problem
 CHECKS: list = []
 BIAS = 1.5  # [N] unmodelled load in every regulation run
 FORCE_TOLERANCE = 0.25  # [N] steady-state error allowed
-SURFACE = ("surface_following",)
+DECIDES = ("ForceController",)  # a failed check here grades surface following with the reference ForceController
 
 
 def _run(ctx, experiment, keep=None):
@@ -161,7 +161,7 @@ def _reads_the_sensor(ctx) -> tuple[bool, str]:
     return True, ""
 
 
-@check("get_measured_force vs ground truth", 5.0, CHECKS, needed_by=SURFACE)
+@check("get_measured_force vs ground truth", 5.0, CHECKS, decides=DECIDES)
 def sensor(ctx) -> Outcome:
     free_force, free_torque, free_text = _sensor_case(
         ctx,
@@ -192,10 +192,6 @@ def sensor(ctx) -> Outcome:
     return Outcome(score, "; ".join([free_text, press_text, heavy_text]) + hint)
 
 
-def _regulation(ctx, force=10.0, **kwargs):
-    return _run(ctx, experiments.ForceRegulation(force=force, bias=BIAS, **kwargs), keep=kwargs.pop("keep", None))
-
-
 def _steady_text(f, target):
     if not f.get("contact"):
         return f"the tip never touched the table (target {fmt(target, 'N')})"
@@ -209,7 +205,7 @@ def _steady_ok(f) -> bool:
     return bool(f.get("contact")) and f["steady_state_error"] <= FORCE_TOLERANCE and f["contact_kept"] >= 0.99
 
 
-@check("regulation to 10 N", 5.0, CHECKS, needed_by=SURFACE)
+@check("regulation to 10 N", 5.0, CHECKS, decides=DECIDES)
 def regulation_10(ctx) -> Outcome:
     run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=BIAS), keep="regulation_10N")
     f = run.figures
@@ -225,7 +221,7 @@ def regulation_10(ctx) -> Outcome:
     return Outcome(float(ok), _steady_text(f, 10.0) + extra + problem)
 
 
-@check("another set-point and scene (5 N, run_force_control)", 3.0, CHECKS, needed_by=SURFACE)
+@check("another set-point and scene (5 N, run_force_control)", 3.0, CHECKS, decides=DECIDES)
 def regulation_5(ctx) -> Outcome:
     ctx.require("ForceController", "run_force_control")
     variant = {"table_top_z": 0.42, "friction": 0.3, "probe_mass": 0.6}
@@ -240,7 +236,7 @@ def regulation_5(ctx) -> Outcome:
     )
 
 
-@check("integral action under a 3 N unmodelled load", 3.0, CHECKS, needed_by=SURFACE)
+@check("integral action under a 3 N unmodelled load", 3.0, CHECKS, decides=DECIDES)
 def integral(ctx) -> Outcome:
     run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=3.0))
     f = run.figures
@@ -250,7 +246,7 @@ def integral(ctx) -> Outcome:
     )
 
 
-@check("settling after first contact", 3.0, CHECKS, needed_by=SURFACE)
+@check("settling after first contact", 3.0, CHECKS, decides=DECIDES)
 def settling(ctx) -> Outcome:
     run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=BIAS), keep="regulation_10N")
     f = run.figures
@@ -294,7 +290,7 @@ def windup(ctx) -> Outcome:
     )
 
 
-@check("position and orientation held on the other axes", 2.0, CHECKS, needed_by=SURFACE)
+@check("position and orientation held on the other axes", 2.0, CHECKS, decides=DECIDES)
 def other_axes(ctx) -> Outcome:
     run, problem = _run(ctx, experiments.ForceRegulation(force=10.0, bias=BIAS), keep="regulation_10N")
     f = run.figures

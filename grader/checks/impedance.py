@@ -41,7 +41,6 @@ from grader.checks.jacobian import configurations
 from grader.runner import Outcome, StudentError, check, fmt, history_problem
 
 CHECKS: list = []
-NEEDED = ()
 POSTURE_LIMIT = 0.05  # [rad] nullspace component of (q - q_home) allowed at the end of a run
 STIFFNESS_TOLERANCE = 0.10  # relative
 QUERY_TOLERANCE = 1e-6

@@ -17,6 +17,7 @@ CHECKS: list = []
 TOLERANCE = 1e-4  # finite differences (central, 1e-6 rad) agree with the exact Jacobian to ~1e-9; a bug is > 1e-2
 FD_STEP = 1e-6  # [rad]
 SEED = 7
+DECIDES = ("compute_jacobian",)  # a failed check here grades the later criteria with the lab text's Jacobian
 
 
 def configurations(count: int, seed: int = SEED) -> np.ndarray:
@@ -88,7 +89,7 @@ def _compare(ctx, bodies: tuple[str, ...], postures: np.ndarray, rows: slice, wh
     return Outcome(passed / total, message + (f"; {reason}" if reason else ""))
 
 
-@check("shape (6, nv)", 1.0, CHECKS, needed_by=("impedance", "force_control"))
+@check("shape (6, nv)", 1.0, CHECKS, decides=DECIDES)
 def shape(ctx) -> Outcome:
     model = scene.load_model()
     result = _student_jacobians(ctx, [(model.key(scene.HOME_KEY).qpos, scene.EE_BODY)])[0]
@@ -103,19 +104,19 @@ def shape(ctx) -> Outcome:
     )
 
 
-@check("linear rows at the tip", 4.5, CHECKS, needed_by=("impedance", "force_control"))
+@check("linear rows at the tip", 4.5, CHECKS, decides=DECIDES)
 def linear_rows(ctx) -> Outcome:
     return _compare(ctx, (scene.EE_BODY,), configurations(4), slice(0, 3), "linear rows (0-2) at end_effector")
 
 
-@check("angular rows at the tip", 4.5, CHECKS, needed_by=("impedance", "force_control"))
+@check("angular rows at the tip", 4.5, CHECKS, decides=DECIDES)
 def angular_rows(ctx) -> Outcome:
     return _compare(
         ctx, (scene.EE_BODY,), configurations(4), slice(3, 6), "angular rows (3-5, world axes) at end_effector"
     )
 
 
-@check("other bodies (all rows)", 5.0, CHECKS, needed_by=("impedance", "force_control"))
+@check("other bodies (all rows)", 5.0, CHECKS, decides=DECIDES)
 def other_bodies(ctx) -> Outcome:
     return _compare(
         ctx,

@@ -44,12 +44,12 @@ import shutil
 from pathlib import Path
 
 from bank import variants
-from forcelab import export
+from forcelab import export, manifest
 
 ROOT = Path(__file__).resolve().parents[2]
 SOLUTIONS = ROOT / "solutions"
 RELEASE = ROOT / "notebooks" / "release" / "lab07"
-MODULES = ("impedance_controller", "force_controller", "surface_following")
+MODULES = manifest.LAB07.module_names
 CRITERIA_WITH_CODE = ("jacobian", "impedance", "force_control", "surface_following")
 
 

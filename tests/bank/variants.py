@@ -12,13 +12,14 @@ criterion and at most 2 points elsewhere.
 from __future__ import annotations
 
 import dataclasses
-import shutil
 from pathlib import Path
+
+from forcelab import manifest
+from grader.examples import MISTAKES, patched_reference
 
 ROOT = Path(__file__).resolve().parents[2]
 SOLUTIONS = ROOT / "solutions"
 INDEPENDENT = Path(__file__).resolve().parent / "alternatives" / "independent"
-MODULES = ("impedance_controller", "force_controller", "surface_following")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,7 +80,7 @@ BUGS = (
         "jacobian_rows_swapped",
         "jacobian",
         "angular rows first, then linear",
-        (("impedance_controller", "return np.vstack([jac_pos, jac_rot])", "return np.vstack([jac_rot, jac_pos])"),),
+        MISTAKES["jacobian_rows_swapped"],
     ),
     Variant(
         "jacobian_angular_rows_zero",
@@ -139,32 +140,19 @@ BUGS = (
         "q_null_zeros",
         "impedance",
         "the posture target is q = 0, not the home posture",
-        (
-            (
-                "impedance_controller",
-                "self.q_null = model.key_qpos[home].copy() if home >= 0 else data.qpos.copy()  # [rad]",
-                "self.q_null = np.zeros(model.nv)",
-            ),
-        ),
+        MISTAKES["q_null_zeros"],
     ),
     Variant(
         "torques_not_clipped",
         "impedance",
         "impedance torques never clipped to ctrlrange",
-        (("impedance_controller", "        return np.clip(tau, self.tau_min, self.tau_max)", "        return tau"),),
+        MISTAKES["torques_not_clipped"],
     ),
     Variant(
         "raw_sensor_reading",
         "force_control",
         "the raw sensor values: site frame, parent-on-probe sign, weight in",
-        (
-            (
-                "impedance_controller",
-                "    p_tip_world = data.xpos[ee_body_id]\n",
-                "    return np.concatenate([data.sensordata[0:3], data.sensordata[3:6]])\n"
-                "    p_tip_world = data.xpos[ee_body_id]\n",
-            ),
-        ),
+        MISTAKES["raw_sensor_reading"],
     ),
     Variant(
         "probe_weight_kept",
@@ -188,19 +176,13 @@ BUGS = (
         "integral_never_accumulates",
         "force_control",
         "the integral is overwritten each step, never summed",
-        (
-            (
-                "force_controller",
-                "self.force_integral = np.clip(self.force_integral + F_error * dt, -limit, limit)",
-                "self.force_integral = np.clip(F_error * dt, -limit, limit)",
-            ),
-        ),
+        MISTAKES["integral_never_accumulates"],
     ),
     Variant(
         "surface_following_ignores_path",
         "surface_following",
         "the set-point stays at the path's first point",
-        (("surface_following", "step(start + (end - start) * k / steps_per_point)", "step(path_xy[0])"),),
+        MISTAKES["surface_following_ignores_path"],
     ),
     Variant(
         "analysis_numbers_invented",
@@ -229,17 +211,7 @@ VARIANTS = {variant.name: variant for variant in ALTERNATIVES + BUGS}
 
 def materialize(variant: Variant, out_dir: Path) -> Path:
     """Write the variant's three modules into ``out_dir`` (code-artifact form); returns ``out_dir``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for module in MODULES:
-        shutil.copyfile(variant.source / f"{module}.py", out_dir / f"{module}.py")
-    for module, old, new in variant.patches:
-        path = out_dir / f"{module}.py"
-        text = path.read_text(encoding="utf-8")
-        if text.count(old) != 1:
-            raise ValueError(f"bank variant {variant.name}: {old!r} occurs {text.count(old)} times in {module}.py")
-        path.write_text(text.replace(old, new), encoding="utf-8")
-    return out_dir
+    return patched_reference(variant.patches, out_dir, variant.source, f"bank variant {variant.name}")
 
 
 def prepare(name: str, out_dir: Path) -> Path:
@@ -251,5 +223,5 @@ def prepare(name: str, out_dir: Path) -> Path:
     answers = examples.measure_answers(folder, variant.wrong_choices)
     if variant.invented_numbers:
         answers = invent(answers)
-    examples.write_answers_notebook(answers, folder / "06_analysis.ipynb")
+    examples.write_answers_notebook(answers, folder / manifest.LAB07.analysis_notebook.file)
     return folder

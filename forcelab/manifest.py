@@ -1,0 +1,333 @@
+"""The lab, declared once: its notebooks, the student modules they export to, and the rubric's criteria.
+
+Everything else that needs a list of notebooks, modules or criteria reads it
+from here: the notebook export (:mod:`forcelab.export`), the student-side
+runtime that loads a submission, the grader's loop over criteria, the
+feedback, the release and the example class. A second assignment (the
+lab text's extensions) is one more :class:`Assignment` in :data:`ASSIGNMENTS`.
+
+Read the table at the bottom of this file as the lab's map::
+
+    notebook file               role      exports to
+    01_force_sensing.ipynb      step      impedance_controller
+    ...
+    criterion          points  loads                                   may substitute     checks / self-checks
+    jacobian           15      impedance_controller                    -                  grader.checks.jacobian
+    surface_following  20      impedance_controller, force_controller, compute_jacobian,  ...
+                               surface_following                       ForceController
+
+Which of a criterion's checks decide that a part failed (so that a later
+criterion gets a stand-in) is said by the checks themselves
+(``decides=`` in ``grader.checks.<criterion>``); this module only names the
+parts and who provides them. The lab library never imports the grader: the
+check modules are named here as dotted paths.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+STEP = "step"  # a notebook that teaches a step and exports code
+ANALYSIS = "analysis"  # the notebook whose answer cell the analysis criterion grades
+ROLES = (STEP, ANALYSIS)
+AUTOGRADER_CELL_PREFIX = "autograder_"  # nbgrader grade_id of a criterion's autograder cell: autograder_<criterion>
+
+
+@dataclasses.dataclass(frozen=True)
+class Notebook:
+    """One notebook of an assignment: its file, its place in the order, its role, the modules it exports to."""
+
+    file: str  # e.g. "02_jacobian.ipynb"
+    order: int  # 1, 2, ...: the order students work in and modules are built in
+    role: str  # STEP or ANALYSIS
+    title: str
+    exports_to: tuple[str, ...] = ()  # the student modules its export cells go to
+
+    @property
+    def stem(self) -> str:
+        return Path(self.file).stem
+
+
+@dataclasses.dataclass(frozen=True)
+class StudentModule:
+    """A module built from the students' export cells, and the API names the lab asks it to define."""
+
+    name: str  # e.g. "impedance_controller" (built as impedance_controller.py)
+    api: tuple[str, ...]  # the names the notebooks ask the student to define in it
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    """A piece of student code a later criterion needs, for which the grader has a stand-in.
+
+    When the student's part fails the checks of ``provider`` that decide it
+    (``decides=`` in that criterion's check module), the criteria that list
+    the part in ``substitutable`` are graded with the stand-in, and their
+    feedback carries ``note``.
+    """
+
+    name: str  # the API name, e.g. "compute_jacobian"
+    provider: str  # the criterion whose checks decide whether the student's part works
+    stand_in: str  # "code": public code sent to the student's process; "remote": the reference answers from the grader
+    install_in: tuple[
+        str, ...
+    ]  # the student modules the stand-in replaces it in (the one defining it, those importing it)
+    note: str  # what the feedback says when the stand-in was used
+
+
+@dataclasses.dataclass(frozen=True)
+class Criterion:
+    """One rubric criterion: its points, where it is graded, what it loads and what may stand in for a failed part."""
+
+    name: str  # e.g. "force_control"; its autograder cell's grade_id is autograder_<name>
+    title: str
+    points: float
+    notebook: str  # the notebook holding its autograder cell
+    loads: tuple[str, ...]  # the student modules its checks load (a broken later module never reaches it)
+    checks: str  # the module of its checks (``CHECKS``, and ``feedback_plots``)
+    selfcheck: str  # the module of the students' public self-checks
+    substitutable: tuple[str, ...] = ()  # parts (see :class:`Part`) the grader may stand in when the student's failed
+
+    @property
+    def autograder_cell(self) -> str:
+        return AUTOGRADER_CELL_PREFIX + self.name
+
+
+@dataclasses.dataclass(frozen=True)
+class Assignment:
+    """One nbgrader assignment: its notebooks, student modules, substitutable parts and rubric."""
+
+    name: str  # the nbgrader assignment id, e.g. "lab07"
+    notebooks: tuple[Notebook, ...]
+    modules: tuple[StudentModule, ...]  # in dependency order (a module may import the ones before it)
+    parts: tuple[Part, ...]
+    criteria: tuple[Criterion, ...]  # in rubric order
+
+    # -- derived lists: use these, never a hand-written copy -------------------------------------
+    @property
+    def notebook_files(self) -> tuple[str, ...]:
+        return tuple(notebook.file for notebook in sorted(self.notebooks, key=lambda n: n.order))
+
+    @property
+    def module_names(self) -> tuple[str, ...]:
+        return tuple(module.name for module in self.modules)
+
+    @property
+    def api_names(self) -> tuple[str, ...]:
+        return tuple(name for module in self.modules for name in module.api)
+
+    @property
+    def criterion_names(self) -> tuple[str, ...]:
+        return tuple(criterion.name for criterion in self.criteria)
+
+    @property
+    def points(self) -> dict[str, float]:
+        """{criterion: points}, in rubric order."""
+        return {criterion.name: criterion.points for criterion in self.criteria}
+
+    @property
+    def titles(self) -> dict[str, str]:
+        return {criterion.name: criterion.title for criterion in self.criteria}
+
+    @property
+    def max_total(self) -> float:
+        return sum(criterion.points for criterion in self.criteria)
+
+    def notebooks_with_role(self, role: str) -> tuple[Notebook, ...]:
+        return tuple(n for n in sorted(self.notebooks, key=lambda n: n.order) if n.role == role)
+
+    @property
+    def analysis_notebook(self) -> Notebook | None:
+        """The notebook whose answer cell is graded (role ANALYSIS), whatever its position; None if there is none."""
+        found = self.notebooks_with_role(ANALYSIS)
+        return found[0] if found else None
+
+    def criterion(self, name: str) -> Criterion:
+        for criterion in self.criteria:
+            if criterion.name == name:
+                return criterion
+        raise KeyError(f"{self.name} has no criterion {name!r} (it has {', '.join(self.criterion_names)})")
+
+    def part(self, name: str) -> Part:
+        for part in self.parts:
+            if part.name == name:
+                return part
+        raise KeyError(f"{self.name} has no substitutable part {name!r}")
+
+    def module_defining(self, api_name: str) -> str | None:
+        for module in self.modules:
+            if api_name in module.api:
+                return module.name
+        return None
+
+
+# -- the lab: Lab 7.2, force control and compliance ------------------------------------------------
+
+LAB07 = Assignment(
+    name="lab07",
+    notebooks=(
+        Notebook("01_force_sensing.ipynb", 1, STEP, "Force sensing", ("impedance_controller",)),
+        Notebook("02_jacobian.ipynb", 2, STEP, "The geometric Jacobian", ("impedance_controller",)),
+        Notebook(
+            "03_impedance_control.ipynb", 3, STEP, "Impedance control, compliant motion", ("impedance_controller",)
+        ),
+        Notebook("04_force_control.ipynb", 4, STEP, "Hybrid force control", ("force_controller",)),
+        Notebook("05_surface_following.ipynb", 5, STEP, "Surface following", ("surface_following",)),
+        Notebook("06_analysis.ipynb", 6, ANALYSIS, "Analysis: control modes and tuning"),
+    ),
+    modules=(
+        StudentModule(
+            "impedance_controller",
+            (
+                "sensor_wrench_world",
+                "compute_jacobian",
+                "orientation_error",
+                "ImpedanceController",
+                "run_impedance_control",
+            ),
+        ),
+        StudentModule("force_controller", ("ForceController", "run_force_control")),
+        StudentModule("surface_following", ("surface_following",)),
+    ),
+    parts=(
+        Part(
+            "compute_jacobian",
+            provider="jacobian",
+            stand_in="code",
+            install_in=("impedance_controller", "force_controller"),
+            note=(
+                "Your compute_jacobian failed its own checks, so this criterion's checks used the lab text's "
+                "Jacobian (mj_jacBody at end_effector) in its place: a Jacobian bug costs Jacobian points only."
+            ),
+        ),
+        Part(
+            "ForceController",
+            provider="force_control",
+            stand_in="remote",
+            install_in=("force_controller",),
+            note=(
+                "Your ForceController failed some of its own checks, so surface following was graded with the "
+                "reference ForceController driving your surface_following: a force-control bug costs force-control "
+                "points only."
+            ),
+        ),
+    ),
+    criteria=(
+        Criterion(
+            "jacobian",
+            "Jacobian computation",
+            15.0,
+            "02_jacobian.ipynb",
+            loads=("impedance_controller",),
+            checks="grader.checks.jacobian",
+            selfcheck="forcelab.selfcheck.jacobian",
+        ),
+        Criterion(
+            "impedance",
+            "Impedance controller",
+            25.0,
+            "03_impedance_control.ipynb",
+            loads=("impedance_controller",),
+            checks="grader.checks.impedance",
+            selfcheck="forcelab.selfcheck.impedance",
+            substitutable=("compute_jacobian",),
+        ),
+        Criterion(
+            "force_control",
+            "Force controller",
+            25.0,
+            "04_force_control.ipynb",
+            loads=("impedance_controller", "force_controller"),
+            checks="grader.checks.force_control",
+            selfcheck="forcelab.selfcheck.force_control",
+            substitutable=("compute_jacobian",),
+        ),
+        Criterion(
+            "surface_following",
+            "Surface following",
+            20.0,
+            "05_surface_following.ipynb",
+            loads=("impedance_controller", "force_controller", "surface_following"),
+            checks="grader.checks.surface_following",
+            selfcheck="forcelab.selfcheck.surface_following",
+            substitutable=("compute_jacobian", "ForceController"),
+        ),
+        Criterion(
+            "analysis",
+            "Analysis",
+            15.0,
+            "06_analysis.ipynb",
+            loads=("impedance_controller", "force_controller", "surface_following"),
+            checks="grader.checks.analysis",
+            selfcheck="forcelab.selfcheck.analysis",
+        ),
+    ),
+)
+
+# -- the extensions: Lab 7.2's four extensions for advanced students, a second nbgrader assignment ---------------
+# (their criteria come with their check modules: add each here as a Criterion)
+
+LAB07_EXTENSIONS = Assignment(
+    name="lab07_extensions",
+    notebooks=(
+        Notebook("07_admittance_control.ipynb", 7, STEP, "Admittance control", ("admittance_controller",)),
+        Notebook("08_variable_impedance.ipynb", 8, STEP, "Variable impedance", ("variable_impedance",)),
+        Notebook("09_sensorless_force.ipynb", 9, STEP, "Sensorless force estimation", ("force_estimation",)),
+        Notebook("10_multi_contact.ipynb", 10, STEP, "Multi-point contact", ("multi_contact",)),
+    ),
+    modules=(
+        StudentModule("admittance_controller", ("AdmittanceController", "run_admittance_control")),
+        StudentModule("variable_impedance", ("VariableImpedanceController", "run_variable_impedance")),
+        StudentModule(
+            "force_estimation", ("MomentumObserver", "SensorlessForceController", "run_sensorless_force_control")
+        ),
+        StudentModule(
+            "multi_contact",
+            ("contact_forces", "contact_points", "center_of_pressure", "MultiContactController", "run_multi_contact"),
+        ),
+    ),
+    parts=(),
+    criteria=(),
+)
+
+ASSIGNMENTS: dict[str, Assignment] = {LAB07.name: LAB07, LAB07_EXTENSIONS.name: LAB07_EXTENSIONS}
+DEFAULT = LAB07.name  # the assignment a command works on when none is named
+
+
+def get(name: str | None = None) -> Assignment:
+    """The assignment called ``name`` (default: the lab, ``lab07``)."""
+    try:
+        return ASSIGNMENTS[name or DEFAULT]
+    except KeyError:
+        raise KeyError(f"no assignment {name!r} in the lab manifest (known: {', '.join(ASSIGNMENTS)})") from None
+
+
+def register(assignment: Assignment) -> Assignment:
+    """Add (or replace) an assignment; what a second assignment's entry does at import time."""
+    ASSIGNMENTS[assignment.name] = assignment
+    return assignment
+
+
+def assignment_for(folder: str | Path) -> Assignment:
+    """The assignment whose notebooks or modules a folder holds (the most of them); the default when none."""
+    folder = Path(folder)
+    if folder.is_file():
+        folder = folder.parent
+
+    def present(assignment: Assignment) -> int:
+        files = [*assignment.notebook_files, *(f"{m}.py" for m in assignment.module_names)]
+        return sum((folder / name).exists() for name in files)
+
+    best = max(ASSIGNMENTS.values(), key=present)
+    return best if present(best) else get()
+
+
+def all_notebook_files() -> tuple[str, ...]:
+    """Every notebook of every assignment, assignment by assignment, each in its order."""
+    return tuple(dict.fromkeys(file for a in ASSIGNMENTS.values() for file in a.notebook_files))
+
+
+def all_module_names() -> tuple[str, ...]:
+    """Every student module of every assignment (the names a student's process must never take from elsewhere)."""
+    return tuple(dict.fromkeys(name for a in ASSIGNMENTS.values() for name in a.module_names))

@@ -1,0 +1,226 @@
+"""Autograding a whole class: the physics in parallel into grade records, then nbgrader's phases.
+
+:func:`autograde` grades every submission in isolated processes into grade
+records (:mod:`grader.records`), then runs ``nbgrader autograde`` once per
+submission (the plugin reads the records; :mod:`grader.gradebook` repairs what
+nbgrader drops), ``generate_feedback`` and ``export`` (:mod:`grader.exports`).
+It resumes an interrupted run without grading anyone twice, and one run at a
+time holds a course (:func:`course_lock`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import as_completed
+from pathlib import Path
+
+from grader import lifetime, records, storage
+from grader.coursedir import (
+    GRADEBOOK_WAIT,
+    CourseError,
+    check_course,
+    nbgrader_on_gradebook,
+    submitted_students,
+)
+from grader.exports import export_csv, write_gradescope_results
+from grader.gradebook import autograde_student
+from grader.layout import ASSIGNMENT
+from grader.records import records_dir
+
+
+@contextlib.contextmanager
+def course_lock(course_root: Path, wait: bool = True, log: Callable[[str], None] = print):
+    """One autograde run at a time per course: a second one waits (or, with ``wait=False``, refuses)."""
+    lock_path = Path(course_root) / ".forcelab" / "autograde.lock"
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_path, "a+") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            if not wait:
+                raise CourseError(f"another `forcelab autograde` is running on {course_root}") from None
+            log("another `forcelab autograde` is running on this course: waiting for it to finish")
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _state_path(course_root: Path, assignment: str) -> Path:
+    return Path(course_root) / ".forcelab" / "state" / f"{assignment}.json"
+
+
+def _load_state(course_root, assignment) -> dict:
+    try:
+        return json.loads(_state_path(course_root, assignment).read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+
+
+def _save_state(course_root, assignment, state) -> None:
+    storage.write_atomically(_state_path(course_root, assignment), json.dumps(state, indent=1, sort_keys=True))
+
+
+def _grade_one(args):
+    student, path, out_dir = args
+    record = records.grade_record(Path(path))
+    records.save(Path(out_dir), student, record)
+    return student, record["grade"]["total"], record.get("error")
+
+
+class Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, total: int, label: str, stream=sys.stderr):
+        self.total, self.label, self.stream, self.done = total, label, stream, 0
+        self.started = time.monotonic()
+
+    def step(self, text: str) -> None:
+        self.done += 1
+        width = 24
+        filled = int(width * self.done / max(1, self.total))
+        elapsed = time.monotonic() - self.started
+        print(
+            f"\r{self.label} [{'#' * filled}{'-' * (width - filled)}] {self.done}/{self.total} "
+            f"{elapsed:5.0f} s  {text[:40]:<40}",
+            end="",
+            file=self.stream,
+            flush=True,
+        )
+        if self.done == self.total:
+            print(file=self.stream, flush=True)
+
+
+def autograde(
+    course_root: Path,
+    assignment: str = ASSIGNMENT,
+    jobs: int = 2,
+    students: list[str] | None = None,
+    feedback: bool = True,
+    export_grades: bool = True,
+    wait: bool = True,
+    log: Callable[[str], None] = print,
+    gradebook_wait: float = GRADEBOOK_WAIT,
+) -> dict:
+    """Grade every submitted student; returns {"graded", "skipped", "failed", "not_graded", "records", "csv"}.
+
+    ``not_graded``: the students who are not in the gradebook after this run
+    (an unreadable submission folder, nbgrader failing on them); the next run
+    grades them. ``gradebook_wait`` [s]: how long to wait for a gradebook
+    another program holds locked before giving up (:class:`GradebookLocked`).
+    An interrupt (:class:`grader.lifetime.Interrupted`) stops the workers at
+    once and says how far the run got; a full disk raises
+    :class:`grader.storage.StorageFull`. Nothing graded before either is lost.
+    """
+    if not isinstance(jobs, int) or jobs < 1:
+        raise CourseError(f"the number of grading workers must be a whole number of at least 1, not {jobs!r}")
+    if not gradebook_wait >= 0:
+        raise CourseError(f"the time to wait for a locked gradebook must be 0 s or more, not {gradebook_wait!r}")
+    course_root = check_course(course_root)
+    with course_lock(course_root, wait, log):
+        return _autograde(course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait)
+
+
+def _autograde(course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait) -> dict:
+    everyone = submitted_students(course_root, assignment)
+    if students:
+        unknown = sorted(set(students) - set(everyone))
+        if unknown:
+            raise CourseError(f"no submission of {assignment} for {', '.join(unknown)}")
+        everyone = [s for s in everyone if s in students]
+    if not everyone:
+        raise CourseError(
+            f"no submissions in {course_root / 'submitted'} (*/{assignment}): collect them first "
+            f"(`nbgrader collect {assignment}`)"
+        )
+    out_dir = records_dir(course_root, assignment)
+    storage.remove_temporaries(out_dir)  # a killed run's half-written records (none is ever read)
+    paths = {s: course_root / "submitted" / s / assignment for s in everyone}
+    failed, unreadable = {}, {}
+    for student in everyone:
+        problem = records.unreadable(paths[student])
+        if problem is not None:
+            unreadable[student] = failed[student] = f"{problem}: not graded (fix it, then run the same command again)"
+    readable = [s for s in everyone if s not in unreadable]
+    to_grade = [s for s in readable if records.load(out_dir, s, paths[s]) is None]
+    log(
+        f"{len(everyone)} submissions; {len(readable) - len(to_grade)} already graded; grading {len(to_grade)} "
+        f"with {jobs} worker{'s' if jobs != 1 else ''}"
+    )
+    for student, why in unreadable.items():
+        log(f"  {student}: {why}")
+    run = {"phase": "grading", "done": len(readable) - len(to_grade), "total": len(everyone)}
+    try:
+        if to_grade:
+            _grade_records(to_grade, paths, out_dir, jobs, failed, run)
+        # nbgrader: autograde (the plugin reads the records) into the gradebook, once per submission
+        state = _load_state(course_root, assignment)
+        done = [s for s in readable if state.get(s) == records.submission_hash(paths[s])]
+        pending = [s for s in readable if s not in done]
+        run.update(phase="gradebook", done=len(done))
+        if pending:
+            progress = Progress(len(pending), "gradebook")
+            for student in pending:
+                problem, note = autograde_student(course_root, assignment, student, gradebook_wait, log)
+                if problem is not None:
+                    failed[student] = problem
+                    progress.step(f"{student}: FAILED")
+                    continue
+                if note is not None:
+                    failed.setdefault(student, note)
+                state[student] = records.submission_hash(paths[student])
+                _save_state(course_root, assignment, state)
+                done.append(student)
+                run["done"] = len(done)
+                progress.step(student)
+        result = {
+            "graded": to_grade,
+            "skipped": [s for s in readable if s not in to_grade],
+            "failed": failed,
+            "not_graded": sorted(s for s in everyone if s not in done),
+            "records": out_dir,
+        }
+        run["done"] = len(done)
+        if feedback:
+            run["phase"] = "feedback"
+            nbgrader_on_gradebook(course_root, gradebook_wait, log, "generate_feedback", assignment, "--force")
+            write_gradescope_results(course_root, assignment, everyone)
+        if export_grades:
+            run["phase"] = "export"
+            result["csv"] = export_csv(course_root, gradebook_wait, log)
+    except lifetime.Interrupted as stop:
+        stop.phase, stop.done, stop.total = run["phase"], run["done"], run["total"]
+        raise
+    return result
+
+
+def _grade_records(to_grade, paths, out_dir, jobs, failed, run) -> None:
+    """The physics: each submission's grade record, ``jobs`` at a time, in workers that die with this process."""
+    progress = Progress(len(to_grade), "grading")
+    pool = lifetime.worker_pool(jobs)
+    try:
+        futures = {pool.submit(_grade_one, (s, str(paths[s]), str(out_dir))): s for s in to_grade}
+        for future in as_completed(futures):
+            student = futures[future]
+            try:
+                _, total, error = future.result()
+            except storage.StorageFull:
+                raise  # every other record would fail the same way: stop, keeping the records written
+            except Exception as error:  # noqa: BLE001 - one student's failure must not stop the class
+                failed[student] = f"grading failed: {error}"
+                progress.step(f"{student}: FAILED")
+                continue
+            if error:
+                failed[student] = error.strip().splitlines()[-1]
+            run["done"] += 1
+            progress.step(f"{student}: {total:g}/100")
+    except BaseException:
+        lifetime.stop_pool(pool)  # now: the submissions in flight are abandoned (their records never half-written)
+        raise
+    pool.shutdown()
