@@ -23,7 +23,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from forcelab import contact_metrics, experiments, metrics, motors, scene, sim, tasks
+from forcelab import contact_metrics, experiments, manifest, metrics, motors, scene, sim, tasks
 from forcelab.experiments import DT
 from forcelab.extensions import ExtensionExperiment, Result  # noqa: F401  (Result: what ``run`` returns)
 
@@ -37,7 +37,7 @@ SWING_FREQUENCY = 0.5  # [Hz]
 JOINT_HOLD_GAINS = (400.0, 40.0)  # [N·m/rad], [N·m·s/rad] the lab's joint-space holder
 CONTACT_FORCE_TOLERANCE = 0.01  # [-] a contact force below this fraction of the largest is not compared
 SETTLE = 0.5  # [s] a tilted table's settling time, counted from when all four feet first touch
-MODULES = ("impedance_controller", "force_controller", "force_estimation", "multi_contact")
+MODULES = manifest.all_module_names()  # the student modules on sys.path (the manifest's)
 
 
 @dataclasses.dataclass

@@ -16,7 +16,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from forcelab import metrics, scene, sim, tasks
+from forcelab import manifest, metrics, scene, sim, tasks
 from forcelab.experiments import DT
 
 FRICTION_VARIANT = {"joint_frictionloss": 1.0, "joint_damping": 1.0}  # [N·m], [N·m·s/rad] unmodelled joint friction
@@ -24,7 +24,7 @@ FIRST_PEAK_WINDOW = 0.5  # [s] after first contact: where the first-contact peak
 JUMP_WINDOW = 0.010  # [s] a force jump is the change of the contact force this soon after a stiffness change
 ADMITTANCE_DEFAULT_MASS = (5.0, 0.05)  # [kg], [kg·m²] the lab's reference virtual inertia
 ADMITTANCE_DEFAULT_STIFFNESS = (300.0, 30.0)  # [N/m], [N·m/rad]
-MODULES = ("impedance_controller", "admittance_controller", "variable_impedance")
+MODULES = manifest.all_module_names()  # the student modules on sys.path (the manifest's)
 
 
 @dataclasses.dataclass
