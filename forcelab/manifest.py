@@ -310,17 +310,21 @@ def register(assignment: Assignment) -> Assignment:
 
 
 def assignment_for(folder: str | Path) -> Assignment:
-    """The assignment whose notebooks or modules a folder holds (the most of them); the default when none."""
-    folder = Path(folder)
-    if folder.is_file():
-        folder = folder.parent
+    """The assignment a folder's files belong to: the first (in :data:`ASSIGNMENTS`) with a notebook or module there.
 
-    def present(assignment: Assignment) -> int:
+    A folder holding files of several (``solutions/``, a student's whole course) is the first's: the lab's.
+    A notebook path stands for its own name only: ``02_jacobian.ipynb`` is the lab's wherever it is.
+    """
+    path = Path(folder)
+    for assignment in ASSIGNMENTS.values():
+        if path.is_file():
+            if path.name in assignment.notebook_files:
+                return assignment
+            continue
         files = [*assignment.notebook_files, *(f"{m}.py" for m in assignment.module_names)]
-        return sum((folder / name).exists() for name in files)
-
-    best = max(ASSIGNMENTS.values(), key=present)
-    return best if present(best) else get()
+        if any((path / name).exists() for name in files):
+            return assignment
+    return get()
 
 
 def all_notebook_files() -> tuple[str, ...]:
