@@ -1,4 +1,4 @@
-# conda users: `conda env create -f environment.yml && conda activate forcelab && pip install -e ".[test]"`
+# conda users: `conda env create -f environment.yml && conda activate forcelab && pip install -e ".[test,cluster]"`
 # Same pins as pyproject.toml.
 name: forcelab
 channels:
@@ -26,3 +26,5 @@ dependencies:
       - pytest-timeout==2.4.0
       - ruff==0.17.7
       - psycopg2-binary==2.9.10
+      - dask==2026.8.0
+      - distributed==2026.8.0

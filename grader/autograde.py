@@ -107,8 +107,10 @@ def autograde(
     wait: bool = True,
     log: Callable[[str], None] = print,
     gradebook_wait: float = GRADEBOOK_WAIT,
+    scheduler: str | None = None,
 ) -> dict:
-    """Grade every submitted student; returns {"graded", "skipped", "failed", "not_graded", "records", "csv"}.
+    """Grade every submitted student; returns {"graded", "skipped", "failed", "not_graded", "records", "csv",
+    "seconds"} (``seconds``: the time of each phase, see :func:`summary_line`).
 
     ``not_graded``: the students who are not in the gradebook after this run
     (an unreadable submission folder, nbgrader failing on them); the next run
@@ -117,17 +119,60 @@ def autograde(
     An interrupt (:class:`grader.lifetime.Interrupted`) stops the workers at
     once and says how far the run got; a full disk raises
     :class:`grader.storage.StorageFull`. Nothing graded before either is lost.
+
+    ``scheduler``: the address of a dask.distributed scheduler (``tcp://HOST:PORT``)
+    whose workers do the physics, one task per submission (:mod:`grader.cluster`);
+    without it, ``jobs`` local worker processes do. Either way the gradebook,
+    the feedback and the exports are made here. A scheduler that cannot be
+    reached (or whose workers run another grader) raises before anything in
+    the course changes.
     """
     if not isinstance(jobs, int) or jobs < 1:
         raise CourseError(f"the number of grading workers must be a whole number of at least 1, not {jobs!r}")
     if not gradebook_wait >= 0:
         raise CourseError(f"the time to wait for a locked gradebook must be 0 s or more, not {gradebook_wait!r}")
     course_root = check_course(course_root)
-    with course_lock(course_root, wait, log):
-        return _autograde(course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait)
+    client = None
+    if scheduler:
+        from grader import cluster
+
+        try:
+            client = cluster.connect(scheduler, log)
+        except cluster.ClusterError as error:
+            raise CourseError(str(error)) from None
+    try:
+        with course_lock(course_root, wait, log):
+            return _autograde(
+                course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait, client
+            )
+    finally:
+        if client is not None:
+            client.close()
 
 
-def _autograde(course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait) -> dict:
+PHASES = ("physics", "gradebook", "feedback", "export")
+
+
+def summary_line(result: dict) -> str:
+    """The figure instructors plan with: ``graded 20 submissions in 337 s: 3.6 per minute (physics 186 s, ...)``.
+
+    The phases are the run's own time in each (they add up to the whole run).
+    """
+    seconds = result["seconds"]
+    total = sum(seconds.values())
+    graded = len(result["graded"])
+    rate = 60.0 * graded / total if total > 0 else 0.0
+    skipped = f"{len(result['skipped'])} already graded; " if result["skipped"] else ""
+    phases = ", ".join(f"{name} {seconds[name]:.0f} s" for name in PHASES if name in seconds)
+    plural = "s" if graded != 1 else ""
+    return f"graded {graded} submission{plural} in {total:.0f} s: {rate:.1f} per minute ({skipped}{phases})"
+
+
+def _autograde(
+    course_root, assignment, jobs, students, feedback, export_grades, log, gradebook_wait, client=None
+) -> dict:
+    started = time.perf_counter()
+    seconds = {}
     everyone = submitted_students(course_root, assignment)
     if students:
         unknown = sorted(set(students) - set(everyone))
@@ -149,16 +194,18 @@ def _autograde(course_root, assignment, jobs, students, feedback, export_grades,
             unreadable[student] = failed[student] = f"{problem}: not graded (fix it, then run the same command again)"
     readable = [s for s in everyone if s not in unreadable]
     to_grade = [s for s in readable if records.load(out_dir, s, paths[s]) is None]
-    log(
-        f"{len(everyone)} submissions; {len(readable) - len(to_grade)} already graded; grading {len(to_grade)} "
-        f"with {jobs} worker{'s' if jobs != 1 else ''}"
-    )
+    where = "on the Dask cluster" if client is not None else f"with {jobs} worker{'s' if jobs != 1 else ''}"
+    log(f"{len(everyone)} submissions; {len(readable) - len(to_grade)} already graded; grading {len(to_grade)} {where}")
     for student, why in unreadable.items():
         log(f"  {student}: {why}")
     run = {"phase": "grading", "done": len(readable) - len(to_grade), "total": len(everyone)}
     try:
-        if to_grade:
+        if to_grade and client is not None:
+            _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, failed, run)
+        elif to_grade:
             _grade_records(to_grade, paths, out_dir, jobs, failed, run)
+        seconds["physics"] = time.perf_counter() - started
+        phase = time.perf_counter()
         # nbgrader: autograde (the plugin reads the records) into the gradebook, once per submission
         state = _load_state(course_root, assignment)
         done = [s for s in readable if state.get(s) == records.submission_hash(paths[s])]
@@ -179,7 +226,9 @@ def _autograde(course_root, assignment, jobs, students, feedback, export_grades,
                 done.append(student)
                 run["done"] = len(done)
                 progress.step(student)
+        seconds["gradebook"] = time.perf_counter() - phase
         result = {
+            "seconds": seconds,
             "graded": to_grade,
             "skipped": [s for s in readable if s not in to_grade],
             "failed": failed,
@@ -188,12 +237,14 @@ def _autograde(course_root, assignment, jobs, students, feedback, export_grades,
         }
         run["done"] = len(done)
         if feedback:
-            run["phase"] = "feedback"
+            run["phase"], phase = "feedback", time.perf_counter()
             nbgrader_on_gradebook(course_root, gradebook_wait, log, "generate_feedback", assignment, "--force")
             write_gradescope_results(course_root, assignment, everyone)
+            seconds["feedback"] = time.perf_counter() - phase
         if export_grades:
-            run["phase"] = "export"
+            run["phase"], phase = "export", time.perf_counter()
             result["csv"] = export_csv(course_root, gradebook_wait, log)
+            seconds["export"] = time.perf_counter() - phase
     except lifetime.Interrupted as stop:
         stop.phase, stop.done, stop.total = run["phase"], run["done"], run["total"]
         raise
@@ -224,3 +275,22 @@ def _grade_records(to_grade, paths, out_dir, jobs, failed, run) -> None:
         lifetime.stop_pool(pool)  # now: the submissions in flight are abandoned (their records never half-written)
         raise
     pool.shutdown()
+
+
+def _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, failed, run) -> None:
+    """The physics on a Dask cluster: one task per submission, each record saved here as it arrives."""
+    from grader import cluster
+
+    progress = Progress(len(to_grade), "grading")
+
+    def on_record(student, record, problem):
+        if problem is not None:
+            failed[student] = problem
+            progress.step(f"{student}: FAILED")
+            return
+        if record.get("error"):
+            failed[student] = record["error"].strip().splitlines()[-1]
+        run["done"] += 1
+        progress.step(f"{student}: {record['grade']['total']:g}/100")
+
+    cluster.grade_on_cluster(client, assignment, {s: paths[s] for s in to_grade}, out_dir, on_record)

@@ -2,6 +2,8 @@
 
 forcelab grade PATH [--json]        grade one submission (notebook, folder of notebooks, or code files)
 forcelab autograde [-j N]           grade a whole class in an nbgrader course directory
+forcelab autograde --scheduler tcp://HOST:PORT
+                                    the same, the physics fanned out over a dask.distributed cluster
 forcelab release                    generate the student version (and solutions/) from the instructor notebooks,
                                     and the student bundle (notebooks + student-side wheel) in bundle/ASSIGNMENT
 forcelab check-release              fail if the committed release or solutions/ differ from a fresh generation
@@ -21,6 +23,11 @@ import tempfile
 from pathlib import Path
 
 from grader.rubric import CRITERIA, MAX_TOTAL, TITLES
+
+SCHEDULER_HELP = (
+    "a dask.distributed scheduler (tcp://HOST:PORT): one task per submission on its workers; the gradebook, "
+    "feedback and exports stay here (needs the cluster extra: pip install -e '.[cluster]')"
+)
 
 
 def _err(*parts) -> None:
@@ -59,7 +66,23 @@ def _gradebook_wait(args) -> float:
     return course.GRADEBOOK_WAIT if args.gradebook_wait is None else args.gradebook_wait
 
 
+def _scheduler_unreachable(args, command: str) -> bool:
+    """``--scheduler`` given and nothing listening there: say so at once, before loading the grader."""
+    if not args.scheduler:
+        return False
+    from grader import cluster
+
+    try:
+        cluster.check_reachable(args.scheduler)
+    except cluster.ClusterError as error:
+        _err(f"forcelab {command}: {error}")
+        return True
+    return False
+
+
 def cmd_autograde(args) -> int:
+    if _scheduler_unreachable(args, "autograde"):
+        return 2
     from grader import course, lifetime
 
     try:
@@ -74,6 +97,7 @@ def cmd_autograde(args) -> int:
                 wait=not args.no_wait,
                 log=_err,
                 gradebook_wait=_gradebook_wait(args),
+                scheduler=args.scheduler,
             )
     except lifetime.Interrupted as stop:
         _err(f"\n{stop.message()}")
@@ -82,6 +106,7 @@ def cmd_autograde(args) -> int:
         _err(f"\nforcelab autograde: {error}")
         return 2
     print_class_table(Path(args.course), args.assignment)
+    print(course.summary_line(result))
     return _report_failures(result)
 
 
@@ -167,6 +192,16 @@ def cmd_example_class(args) -> int:
     from grader import course, example_class, lifetime
 
     destination = Path(args.dest).resolve()
+    if _scheduler_unreachable(args, "example-class"):
+        return 2
+    if args.scheduler:  # a cluster without workers, or with another grader, is refused before the build too
+        from grader import cluster
+
+        try:
+            cluster.connect(args.scheduler, log=_err).close()
+        except cluster.ClusterError as error:
+            _err(f"forcelab example-class: {error}")
+            return 2
     try:
         with lifetime.interruptible():
             try:
@@ -175,7 +210,12 @@ def cmd_example_class(args) -> int:
                 _err("\ninterrupted while building the example class: run the same command again (it starts afresh)")
                 return lifetime.INTERRUPTED_EXIT_CODE
             result = course.autograde(
-                destination, course.ASSIGNMENT, args.jobs, log=_err, gradebook_wait=_gradebook_wait(args)
+                destination,
+                course.ASSIGNMENT,
+                args.jobs,
+                log=_err,
+                gradebook_wait=_gradebook_wait(args),
+                scheduler=args.scheduler,
             )
     except lifetime.Interrupted as stop:
         _err(f"\n{stop.message()}")
@@ -197,6 +237,7 @@ def cmd_example_class(args) -> int:
         _err(f"gradebook and grade records disagree: {mismatched}")
         return 1
     print(f"nbgrader's gradebook holds the same totals for all {len(csv_scores)} students")
+    print(course.summary_line(result))
     return _report_failures(result)
 
 
@@ -267,6 +308,7 @@ def main(argv: list[str] | None = None) -> int:
         "help": "how long to wait for a gradebook another program holds locked (default: one minute)",
     }
     auto.add_argument("--gradebook-wait", **gradebook_wait)
+    auto.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     auto.set_defaults(run=cmd_autograde)
 
     for name, function, text in (
@@ -282,6 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     example.add_argument("dest", nargs="?", default=str(Path(tempfile.gettempdir()) / "forcelab-example-class"))
     example.add_argument("-j", "--jobs", type=_workers, default=os.cpu_count() or 1)
     example.add_argument("--gradebook-wait", **gradebook_wait)
+    example.add_argument("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
     example.set_defaults(run=cmd_example_class)
 
     args = parser.parse_args(argv)

@@ -12,7 +12,7 @@
 from __future__ import annotations
 
 from forcelab import export  # noqa: F401 (course.export was reachable before the split)
-from grader.autograde import Progress, autograde, course_lock
+from grader.autograde import Progress, autograde, course_lock, summary_line
 from grader.coursedir import (
     GRADEBOOK_WAIT,
     CourseError,
@@ -54,5 +54,6 @@ __all__ = [
     "release",
     "student_notebooks",
     "submitted_students",
+    "summary_line",
     "write_gradescope_results",
 ]
