@@ -27,7 +27,8 @@ from nbgrader.api import Gradebook
 
 from grader import cluster as cluster_module
 from grader import course, example_class, records
-from grader.nbgrader_plugin import records_dir
+from grader.records import records_dir
+from grader.rubric import CRITERIA
 
 pytestmark = pytest.mark.slow
 
@@ -255,4 +256,4 @@ def test_the_clusters_time_limit_allows_every_criterion_its_budget():
     from grader.sandbox import Limits
 
     assert cluster_module.CRITERION_BUDGET == Limits.criterion_budget
-    assert cluster_module.SUBMISSION_SECONDS > len(course.CRITERIA) * Limits.criterion_budget
+    assert cluster_module.SUBMISSION_SECONDS > len(CRITERIA) * Limits.criterion_budget
