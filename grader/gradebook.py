@@ -15,7 +15,7 @@ from pathlib import Path
 import sqlalchemy.exc
 
 from forcelab import export
-from grader import gradebook_lock
+from grader import gradebook_lock, storage
 from grader.coursedir import GRADEBOOK_WAIT, gradebook_url, nbgrader_on_gradebook, open_gradebook
 
 
@@ -56,12 +56,17 @@ def autograde_student(
         )
         if completed.returncode != 0:  # the other notebooks are still graded; this one scores 0 (retried next run)
             failures.append(f"nbgrader autograde failed on {path.name}: {_last_error(completed.stderr)}")
-    gradebook_lock.retry_while_locked(
-        lambda: _zero_missing_notebooks(course_root, assignment, student),
-        gradebook_url(course_root),
-        gradebook_wait,
-        log,
-    )
+    try:
+        gradebook_lock.retry_while_locked(
+            lambda: _zero_missing_notebooks(course_root, assignment, student),
+            gradebook_url(course_root),
+            gradebook_wait,
+            log,
+        )
+    except sqlalchemy.exc.OperationalError as error:
+        if storage.is_full(error):
+            raise storage.StorageFull(course_root, "the gradebook") from None
+        raise
     if failures:
         return "; ".join(failures), None
     unreadable = [path.name for path in notebooks if path not in readable]

@@ -18,6 +18,8 @@ TEMPORARY_SUFFIX = ".tmp"
 FULL_ERRNOS = (errno.ENOSPC, errno.EDQUOT)
 # how the programs a run calls (nbgrader, SQLite) say the disk is full
 FULL_MESSAGES = ("No space left on device", "Disk quota exceeded", "database or disk is full")
+_UMASK = os.umask(0o022)  # read once (it can only be read by setting it), and put back at once
+os.umask(_UMASK)
 
 
 class StorageFull(RuntimeError):
@@ -48,6 +50,7 @@ def write_atomically(path: str | Path, text: str) -> Path:
     temporary = None
     try:
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TEMPORARY_SUFFIX)
+        os.fchmod(handle, 0o666 & ~_UMASK)  # as an ordinary write would make it (mkstemp makes it private)
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
             stream.write(text)
             stream.flush()
