@@ -32,6 +32,8 @@ from grader.gradebook import autograde_student
 from grader.layout import ASSIGNMENT
 from grader.records import records_dir
 
+FILE_CLOCK_SLACK = 0.1  # [s] file modification times come from the kernel's coarser clock
+
 
 @contextlib.contextmanager
 def course_lock(course_root: Path, wait: bool = True, log: Callable[[str], None] = print):
@@ -254,6 +256,8 @@ def _autograde(
 def _grade_records(to_grade, paths, out_dir, jobs, failed, run) -> None:
     """The physics: each submission's grade record, ``jobs`` at a time, in workers that die with this process."""
     progress = Progress(len(to_grade), "grading")
+    started = time.time() - FILE_CLOCK_SLACK  # [s] wall clock, as file modification times are
+    already = run["done"]
     pool = lifetime.worker_pool(jobs)
     try:
         futures = {pool.submit(_grade_one, (s, str(paths[s]), str(out_dir))): s for s in to_grade}
@@ -273,8 +277,18 @@ def _grade_records(to_grade, paths, out_dir, jobs, failed, run) -> None:
             progress.step(f"{student}: {total:g}/100")
     except BaseException:
         lifetime.stop_pool(pool)  # now: the submissions in flight are abandoned (their records never half-written)
+        # what is kept: every record a worker saved, also those whose result this process had not read yet
+        run["done"] = already + sum(written_since(records.record_path(out_dir, s), started) for s in to_grade)
         raise
     pool.shutdown()
+
+
+def written_since(path: Path, started: float) -> bool:
+    """Was the file at ``path`` written at or after ``started`` [s, wall clock]?"""
+    try:
+        return path.stat().st_mtime >= started
+    except OSError:
+        return False
 
 
 def _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, failed, run) -> None:

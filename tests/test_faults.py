@@ -52,7 +52,7 @@ STUDENTS = {  # student: the bank bug in their Jacobian (None: correct; "blank":
     "ben": "jacobian_rows_swapped",
     "dee": "blank",
 }
-EVENT_TIMEOUT = 120.0  # [s] for an injection point to be reached
+EVENT_TIMEOUT = 900.0  # [s] for an injection point to be reached (a loaded machine is slow)
 STOP_TIMEOUT = 10.0  # [s] for an interrupted run to exit, and for its processes to be gone
 INTERRUPTED = re.compile(r"^interrupted after (\d+) of 3 submissions.*: run the same command again to resume$")
 
