@@ -22,6 +22,7 @@ start from the baseline's grade records.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -123,6 +124,20 @@ def fresh_course(template: Path, tmp_path: Path, baseline: dict | None = None, c
 # -- running the command -----------------------------------------------------------------------------------------
 
 
+RUNS: list[Run] = []  # every run a case started: one still going when its case ends is killed
+
+
+@pytest.fixture(autouse=True)
+def no_run_outlives_its_case():
+    yield
+    while RUNS:
+        run = RUNS.pop()
+        if run.process.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(run.pid, signal.SIGKILL)
+            run.process.wait()
+
+
 class Run:
     """``forcelab autograde`` on a course, as its own process group; its stderr goes to a file.
 
@@ -142,6 +157,7 @@ class Run:
                 [*wrapper, *command], stdout=subprocess.DEVNULL, stderr=log, start_new_session=True
             )
         self.pid = self.process.pid
+        RUNS.append(self)
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace")
