@@ -22,9 +22,11 @@ dependencies:
       - ipykernel==7.4.0
       - traitlets==5.16.1
       - packaging==26.4
+      - latex2mathml==3.81.1
       - pytest==9.2.0
       - pytest-timeout==2.4.0
       - ruff==0.17.7
       - psycopg2-binary==2.9.10
       - dask==2026.8.0
       - distributed==2026.8.0
+      - playwright==1.65.2

@@ -16,7 +16,10 @@ import sys
 if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
+from forcelab import messages  # noqa: E402
 from forcelab.export import use_student_code  # noqa: E402
+
+messages.install()  # in a notebook: an unimplemented stub shows as one line that says what to write
 
 __all__ = ["use_student_code"]
 __version__ = "0.1.0"

@@ -63,6 +63,56 @@ class Result:
     fault: str | None = None  # the run was stopped early by the torque-limit safety rule
 
 
+# The SI unit of every figure an experiment measures ("-": a fraction), for printing them with their units.
+FIGURE_UNITS = {
+    "angle_swept": "rad",
+    "contact_kept": "-",
+    "deflection": "m",
+    "duration": "s",
+    "expected_steady_force": "N",
+    "final_error": "m",
+    "final_speed": "m/s",
+    "first_contact_time": "s",
+    "force_mean": "N",
+    "force_std": "N",
+    "max_position_error": "m",
+    "nullspace_posture_error": "rad",
+    "orientation_drift": "rad",
+    "overshoot": "-",
+    "peak_force": "N",
+    "position_drift": "m",
+    "posture_error": "rad",
+    "posture_error_end": "rad",
+    "posture_error_start": "rad",
+    "radial_max": "m",
+    "radial_rms": "m",
+    "rise_time": "s",
+    "settling_time": "s",
+    "steady_force": "N",
+    "steady_state_error": "N",
+    "steady_std": "N",
+    "stiffness": "N/m",
+    "tip_error_end": "m",
+    "tip_excursion": "m",
+    "torque_excess": "N·m",
+    "xy_drift": "m",
+}
+_SHOWN_AS = {"m": ("mm", 1e3), "-": ("%", 100.0)}  # lab-sized lengths in mm, fractions in %
+
+
+def figure_text(name: str, value: float) -> str:
+    """``value`` of the figure ``name`` with its unit, e.g. ``0.2623 mm`` for radial_rms = 0.0002623 (m)."""
+    unit = FIGURE_UNITS[name]
+    shown, factor = _SHOWN_AS.get(unit, (unit, 1.0))
+    return f"{value * factor:.4g} {shown}"
+
+
+def print_figures(figures: dict[str, float], names=None) -> None:
+    """One line per figure, with its unit: ``radial_rms          0.2623 mm``."""
+    for name in names or figures:
+        print(f"{name:18s} {figure_text(name, figures[name])}")
+
+
 class Experiment:
     """Base class; subclasses are dataclasses of their parameters."""
 

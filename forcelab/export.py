@@ -185,9 +185,35 @@ def use_student_code(notebook_dir: str | Path = ".", quiet: bool = False) -> dic
         if module in sys.modules and module in written:
             importlib.reload(sys.modules[module])
     if not quiet:
-        for module in written:
+        yours = modules_with_student_code(notebook_dir)
+        for module in (module for module in written if module in yours):
             print(f"using your {module}.py (from the saved notebooks in {notebook_dir.name}/)")
+        from forcelab.messages import warn_if_unsaved
+
+        warn_if_unsaved(notebook_dir)
     return written
+
+
+STUB_LINE = "raise NotImplementedError()"
+
+
+def modules_with_student_code(notebook_dir: Path) -> set[str]:
+    """The lab modules for which the saved notebooks in ``notebook_dir`` hold code written in place of a stub.
+
+    A module whose cells are all still the release's stubs (a later notebook not started yet) is not one.
+    """
+    found = set()
+    for path in sorted(Path(notebook_dir).glob("*.ipynb")):
+        try:
+            notebook = read_notebook(path)
+        except NotebookError:
+            continue
+        for cell in notebook["cells"]:
+            target = export_target(cell)
+            is_solution = ((cell.get("metadata") or {}).get("nbgrader") or {}).get("solution")
+            if target and is_solution and STUB_LINE not in cell_source(cell):
+                found.add(target)
+    return found
 
 
 ANSWERS_MARKER = re.compile(r"^\s*#\s*forcelab:\s*answers\s*$")

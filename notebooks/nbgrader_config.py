@@ -22,6 +22,7 @@ from nbgrader.preprocessors import (
     SaveAutoGrades,
 )
 
+from grader.feedback_html import OfflineMathHTMLExporter
 from grader.nbgrader_plugin import DropDuplicateIds, GradeWithForceLab, RestoreDeletedCells
 
 c = get_config()  # noqa: F821 - provided by nbgrader when it loads this file
@@ -53,3 +54,7 @@ c.Autograde.autograde_preprocessors = [
     AssignLatePenalties,
     CheckCellMetadata,
 ]
+
+# Feedback HTML with its math typeset as MathML when it is generated: it reads the same offline
+# (nbgrader's own template loads MathJax from a CDN).
+c.GenerateFeedback.exporter_class = OfflineMathHTMLExporter

@@ -32,7 +32,7 @@ CHROMIUM_FLAGS = [
     "--disable-quic",
 ]
 SERVER_START_SECONDS = 90.0  # [s] JupyterLab's start on a loaded 2-core machine (about 10 s alone)
-UI_SECONDS = 60.0  # [s] for one UI step (a page, a dialog) to appear
+UI_SECONDS = 180.0  # [s] for one UI step (a page, a dialog) to appear, on a loaded 2-core machine
 RUN_SECONDS = 300.0  # [s] for Run All of one notebook, or a Validate
 
 

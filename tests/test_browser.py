@@ -7,11 +7,16 @@ where no chromium is installed.
 
 from __future__ import annotations
 
+import os
 import shutil
+import sys
+from pathlib import Path
 
 import nbformat
 import pytest
 from browser import (
+    RUN_SECONDS,
+    UI_SECONDS,
     LabServer,
     launch_browser,
     open_notebook,
@@ -23,6 +28,7 @@ from browser import (
 )
 
 from forcelab.export import NOTEBOOKS
+from forcelab.messages import SAVE_FIRST
 from grader import course
 from grader.layout import ASSIGNMENT, COURSE_ROOT
 
@@ -135,3 +141,107 @@ def test_validate_reports_a_failure_on_the_untouched_notebook_01(student_lab, pa
     screenshot(page, "student-lab-01-untouched-validate")
     assert "Success" not in result, result
     assert "failed" in result.lower() or "error" in result.lower(), result
+
+
+def test_answers_typed_in_06_but_not_saved_get_the_save_message(student_lab, page):
+    notebook = "06_analysis.ipynb"
+    panel = open_notebook(page, student_lab, notebook, "unsaved-06")
+    answers, autograder = cell_index(notebook, "nb06_answers"), cell_index(notebook, "autograder_analysis")
+    assert autograder == answers + 1, "the autograder cell follows the answers cell"
+    set_cell_source(page, panel, answers, solution_source(notebook, "nb06_answers"))
+    page.keyboard.press("Shift+Enter")  # runs the answers cell, selects the autograder cell
+    page.keyboard.press("Shift+Enter")  # runs the autograder cell: the public checks of the saved answers
+    output = panel.locator(".jp-Notebook .jp-Cell").nth(autograder).locator(".jp-OutputArea")
+    output.get_by_text(SAVE_FIRST, exact=False).first.wait_for(timeout=RUN_SECONDS * 1000)
+    screenshot(page, "student-lab-06-answers-not-saved")
+    text = output.inner_text()
+    assert "does not assign ANSWERS" not in text.split(SAVE_FIRST)[0], text
+    assert page.locator(".lm-TabBar-tab.jp-mod-current.jp-mod-dirty").count() == 1  # it was indeed not saved
+
+
+# -- the instructor's JupyterLab ----------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def example_course(tmp_path_factory):
+    """A course with one student who submitted the reference through nbgrader's exchange, collected, not graded."""
+    root = tmp_path_factory.mktemp("instructor") / "course"
+    return course.make_example_class(root, {STUDENT: {}}, ASSIGNMENT, log=lambda _: None)
+
+
+@pytest.fixture(scope="session")
+def instructor_lab(example_course, browser):
+    """Plain JupyterLab (every nbgrader tool) on the course root, as the instructor runs it."""
+    environment = {k: v for k, v in os.environ.items() if not k.startswith("JUPYTER")}
+    environment["PATH"] = str(Path(sys.executable).parent) + os.pathsep + environment.get("PATH", "")
+    environment["HOME"] = str(example_course.parent)  # the instructor's own Jupyter settings, not this machine's
+    server = LabServer(
+        [sys.executable, "-m", "jupyterlab", f"--ServerApp.root_dir={example_course}"],
+        cwd=example_course,
+        env=environment,
+        log=example_course.parent / "instructor-lab.log",
+    )
+    yield server
+    server.stop()
+
+
+STUDENT = "ada"
+AUTOGRADE_SECONDS = 600.0  # [s] one submission's physics grading and nbgrader autograde, on a busy machine
+
+
+def test_formgrader_autogrades_a_submission_with_the_forcelab_grader(instructor_lab, example_course, page):
+    page.goto(instructor_lab.page_url("/lab/workspaces/formgrader?reset"))
+    page.locator(".lm-MenuBar-item", has_text="Nbgrader").first.click(timeout=UI_SECONDS * 1000)
+    items = page.locator(".lm-Menu-item:visible .lm-Menu-itemLabel").all_inner_texts()
+    assert "Formgrader" in items, f"the instructor's Nbgrader menu has no Formgrader: {items}"
+    page.locator(".lm-Menu-item", has_text="Formgrader").first.click()
+    page.frame_locator("iframe").locator("text=Manage Assignments").first.wait_for(timeout=UI_SECONDS * 1000)
+    screenshot(page, "instructor-lab-formgrader")
+    # Formgrader's page of the assignment's submissions (the one its "# submissions" link opens)
+    page.goto(instructor_lab.page_url(f"/formgrader/manage_submissions/{ASSIGNMENT}"))
+    row = page.locator("tr", has_text=STUDENT)
+    row.locator("text=needs autograding").wait_for(timeout=UI_SECONDS * 1000)
+    row.locator(".autograde a").click()
+    modal = page.locator("#success-modal, #error-modal")
+    modal.first.wait_for(timeout=AUTOGRADE_SECONDS * 1000)
+    screenshot(page, "instructor-formgrader-autograded")
+    assert page.locator("#success-modal").count() == 1, modal.first.inner_text()
+    page.locator("#success-modal button", has_text="OK").first.click()
+    row.locator("text=100 / 100").wait_for(timeout=UI_SECONDS * 1000)  # the physics grade of the reference
+    autograded = example_course / "autograded" / STUDENT / ASSIGNMENT / "04_force_control.ipynb"
+    cell = next(
+        cell
+        for cell in nbformat.read(autograded, as_version=4).cells
+        if cell.metadata.get("nbgrader", {}).get("grade_id") == "autograder_force_control"
+    )
+    text = "".join(output.get("data", {}).get("text/plain", "") for output in cell.outputs)
+    assert "ForceLab grader: Force controller: 25 / 25" in text, f"no ForceLab grade in the cell: {text[:500]!r}"
+
+
+def test_feedback_from_formgrader_shows_typeset_math_offline(instructor_lab, example_course, browser, page):
+    if not (example_course / "autograded" / STUDENT).is_dir():
+        course.autograde(example_course, ASSIGNMENT, jobs=1, feedback=False, export_grades=False, log=lambda _: None)
+    page.goto(instructor_lab.page_url(f"/formgrader/manage_submissions/{ASSIGNMENT}"))
+    row = page.locator("#main-table tr", has_text=STUDENT)
+    try:
+        row.locator("td.generate-feedback a").first.click(timeout=UI_SECONDS * 1000)
+    finally:
+        screenshot(page, "instructor-formgrader-generate-feedback")
+    page.locator("#success-modal, #error-modal").first.wait_for(timeout=AUTOGRADE_SECONDS * 1000)
+    assert page.locator("#success-modal").count() == 1, page.locator("#error-modal").first.inner_text()
+    feedback = example_course / "feedback" / STUDENT / ASSIGNMENT / "04_force_control.html"
+    offline = browser.new_context(viewport={"width": 1400, "height": 900}, offline=True)
+    try:
+        reader = offline.new_page()
+        reader.goto(feedback.as_uri())
+        reader.locator("math").first.wait_for(timeout=UI_SECONDS * 1000)
+        block = reader.locator("math[display='block']").first
+        block.scroll_into_view_if_needed()
+        screenshot(reader, "feedback-04-offline-math")
+        body = reader.locator("body").inner_text()
+        assert "$$" not in body, "raw LaTeX is visible in the feedback"
+        assert "\\mathrm" not in body and "\\mathbf" not in body, "raw LaTeX is visible in the feedback"
+        assert reader.locator("math").count() > 10
+        assert block.bounding_box()["height"] > 10, "the displayed formula is not laid out"
+    finally:
+        offline.close()

@@ -417,6 +417,19 @@ def test_feedback_shows_the_rubric_messages_and_the_plots(course_root, graded):
                 assert plots, (student, name)  # force and path plots of the student's own runs
 
 
+def test_feedback_math_is_typeset_when_generated_and_needs_no_network(course_root, graded):
+    """No MathJax from a CDN: the notebooks' LaTeX is MathML in the page, none of it left as $$...$$ source."""
+    pages = sorted((course_root / "feedback" / "inst" / A).glob("*.html"))
+    assert len(pages) == 6
+    for page in pages:
+        markup = page.read_text(encoding="utf-8")
+        assert "$$" not in page_text(page), f"{page.name} shows LaTeX source"
+        assert "<math" in markup, f"{page.name} has no typeset math"
+        assert "cdnjs" not in markup and "MathJax.Hub" not in markup, f"{page.name} still loads MathJax"
+    force = (course_root / "feedback" / "inst" / A / "04_force_control.html").read_text(encoding="utf-8")
+    assert 'display="block"' in force  # the selection-matrix law, $$S_f = ...$$, is a displayed formula
+
+
 def test_feedback_text_is_html_escaped_once(course_root, graded):
     """The grader's messages (with < and ±) read the same in the feedback page as in the record."""
     message = next(

@@ -412,6 +412,29 @@ def test_analysis_release_runs_up_to_its_answers_stub_once_the_earlier_notebooks
     assert_stops_at_a_stub(run, first_solution_cell(run.notebook))
 
 
+def stop_message(run: Run) -> list[str]:
+    """The traceback lines of the error that stopped ``run`` (what the student sees under the cell)."""
+    cell = run.notebook.cells[run.failed_cell]
+    return [line for output in cell.outputs if output.output_type == "error" for line in output.traceback]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_a_blank_release_notebook_stops_with_one_short_line_that_says_what_to_write(release_runs, name):
+    run = release_runs[name]
+    lines = stop_message(run)
+    assert len(lines) == 1 and "not implemented yet" in lines[0], f"{run.where()}: {lines}"
+    assert len(lines[0]) < 400, lines[0]
+    printed = [o.get("text", "") for cell in run.notebook.cells[: run.failed_cell] for o in cell.get("outputs", [])]
+    assert not any("using your" in text for text in printed), f"{name} names files the student has not written"
+
+
+@pytest.mark.slow
+def test_the_analysis_answers_stub_stops_with_one_line_that_says_what_to_write(analysis_run_after_earlier_notebooks):
+    lines = stop_message(analysis_run_after_earlier_notebooks)
+    assert len(lines) == 1 and "this cell is not implemented yet" in lines[0], lines
+
+
 # -- 6. lint ----------------------------------------------------------------------
 
 

@@ -7,16 +7,21 @@ from collections.abc import Callable
 
 import numpy as np
 
+from forcelab.messages import NOT_IMPLEMENTED, SAVE_FIRST, warn_if_unsaved
+
 
 class SelfCheckFailed(AssertionError):
-    """At least one public self-check failed (the message lists which and why)."""
+    """At least one public self-check failed (the message lists which and why).
+
+    In a notebook it shows as its one line (the failed checks are listed above it), not as a traceback.
+    """
+
+    def _render_traceback_(self) -> list[str]:  # IPython shows this instead of the traceback
+        return [f"{type(self).__name__}: {self}"]
 
 
 class NotImplementedYet(SelfCheckFailed, NotImplementedError):
     """The checks failed only because the code they call is still the stub."""
-
-
-NOT_IMPLEMENTED = "not implemented yet"
 
 
 def stop_if_not_implemented(call, what: str) -> None:
@@ -26,10 +31,10 @@ def stop_if_not_implemented(call, what: str) -> None:
     """
     try:
         call()
-    except NotImplementedError as error:
-        raise NotImplementedError(
+    except NotImplementedError:
+        raise NotImplementedYet(
             f"{what} is {NOT_IMPLEMENTED}: write it in its cell above, run that cell, then run this one again"
-        ) from error
+        ) from None
     except Exception:  # noqa: BLE001 - the checks themselves report it
         pass
 
@@ -57,16 +62,23 @@ class Report:
         return self.check(name, ok, message)
 
     def finish(self) -> None:
+        """Print the results (one line when everything still waits for a stub) and raise if any check failed.
+
+        It also says when the saved notebooks differ from what this kernel ran (:data:`SAVE_FIRST`):
+        the self-checks test the code in the kernel, the grader the saved file.
+        """
+        failed = [(name, message) for ok, name, message in self.lines if not ok]
+        if failed and all(message.startswith(NOT_IMPLEMENTED) for _, message in failed):
+            raise NotImplementedYet(
+                f"the code these checks call is {NOT_IMPLEMENTED} (a stub still raises NotImplementedError): write "
+                "it, run its cell, then run this one again. Waiting: " + "; ".join(name for name, _ in failed)
+            )
         print(self.title)
         for ok, name, message in self.lines:
             mark = "PASS" if ok else "FAIL"
             print(f"  [{mark}] {name}" + (f": {message}" if message else ""))
-        failed = [(name, message) for ok, name, message in self.lines if not ok]
-        if failed and all(message.startswith(NOT_IMPLEMENTED) for _, message in failed):
-            raise NotImplementedYet(
-                "the code these checks call is still a stub (it raises NotImplementedError): write it, then run "
-                "this cell again. Waiting: " + "; ".join(name for name, _ in failed)
-            )
+        if not any(SAVE_FIRST in message for _, _, message in self.lines):
+            warn_if_unsaved()
         if failed:
             names = ", ".join(name for name, _ in failed)
             raise SelfCheckFailed(f"{len(failed)} of {len(self.lines)} self-checks failed: {names}")

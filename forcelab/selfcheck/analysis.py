@@ -19,6 +19,7 @@ import numpy as np
 
 from forcelab import experiments, export, manifest, scene, tasks
 from forcelab.export import ANSWERS_MARKER, cell_source, read_notebook
+from forcelab.messages import SAVE_FIRST, kernel_value
 from forcelab.selfcheck._common import Report
 
 NOTEBOOK = manifest.LAB07.analysis_notebook.file  # the notebook whose answer cell is graded
@@ -189,11 +190,19 @@ def run_all(notebook_path: str | Path = NOTEBOOK) -> None:
     """Read the answers from the saved notebook and check them; raises SelfCheckFailed on any problem."""
     report = Report("Self-checks of your ANSWERS (read from the saved notebook)")
     state = {}
+    in_kernel = kernel_value("ANSWERS")  # what the answers cell gave when it last ran here (None: never ran)
 
     def read():
         notebook = _load(notebook_path)
         cells = _answers_cells(notebook)
-        state["answers"] = export.read_answers(notebook)
+        try:
+            state["answers"] = export.read_answers(notebook)
+        except export.AnswersError as error:
+            if isinstance(in_kernel, dict):  # the kernel ran an answers cell that the saved file does not hold
+                return False, f"{SAVE_FIRST} (the saved answers cell: {error})"
+            raise
+        if isinstance(in_kernel, dict) and in_kernel != state["answers"]:
+            return False, f"{SAVE_FIRST} (the saved ANSWERS differ from the ones this kernel ran)"
         if len(cells) > 1:
             return (
                 False,
