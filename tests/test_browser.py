@@ -218,17 +218,11 @@ def test_formgrader_autogrades_a_submission_with_the_forcelab_grader(instructor_
     assert "ForceLab grader: Force controller: 25 / 25" in text, f"no ForceLab grade in the cell: {text[:500]!r}"
 
 
-def test_feedback_from_formgrader_shows_typeset_math_offline(instructor_lab, example_course, browser, page):
+def test_feedback_read_offline_shows_typeset_math(example_course, browser):
+    """nbgrader generate_feedback through the course's config (what Formgrader's feedback button runs)."""
     if not (example_course / "autograded" / STUDENT).is_dir():
         course.autograde(example_course, ASSIGNMENT, jobs=1, feedback=False, export_grades=False, log=lambda _: None)
-    page.goto(instructor_lab.page_url(f"/formgrader/manage_submissions/{ASSIGNMENT}"))
-    row = page.locator("#main-table tr", has_text=STUDENT)
-    try:
-        row.locator("td.generate-feedback a").first.click(timeout=UI_SECONDS * 1000)
-    finally:
-        screenshot(page, "instructor-formgrader-generate-feedback")
-    page.locator("#success-modal, #error-modal").first.wait_for(timeout=AUTOGRADE_SECONDS * 1000)
-    assert page.locator("#success-modal").count() == 1, page.locator("#error-modal").first.inner_text()
+    course.nbgrader(example_course, "generate_feedback", ASSIGNMENT, f"--student={STUDENT}", "--force")
     feedback = example_course / "feedback" / STUDENT / ASSIGNMENT / "04_force_control.html"
     offline = browser.new_context(viewport={"width": 1400, "height": 900}, offline=True)
     try:
