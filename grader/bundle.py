@@ -13,7 +13,8 @@ The wheel is a distribution of its own, ``forcelab-student``, that installs
 the ``forcelab`` package with only what the release notebooks import
 (found by following their imports, so a new assignment's notebooks bring
 their own modules), the student JupyterLab launcher (``forcelab-lab``) and
-the scene assets. It holds no solution code, no instructor notebook, no
+the scene assets; the notebooks and self-check modules of an assignment come
+from the lab manifest (:mod:`forcelab.manifest`). It holds no solution code, no instructor notebook, no
 grader check and no hidden variant: the ``grader`` package, ``solutions/``
 and ``notebooks/source/`` stay with the instructor, whose install
 (``pip install -e .``) keeps all of them.
@@ -31,6 +32,7 @@ import zipfile
 from pathlib import Path
 
 import forcelab
+from forcelab import manifest
 from grader.layout import REPO_ROOT
 
 DISTRIBUTION = "forcelab-student"
@@ -88,13 +90,14 @@ def _notebook_code(notebook_path: Path) -> str:
     return "\n".join(lines)
 
 
-def student_modules(notebook_dirs: list[Path]) -> list[str]:
+def student_modules(notebook_dirs: list[Path], also: tuple[str, ...] = ()) -> list[str]:
     """Every ``forcelab`` module the notebooks in ``notebook_dirs`` need: what they import, and what that imports.
 
     The package itself and its parents always count (``import forcelab.selfcheck.x`` runs both
-    ``__init__``), and so does the launcher of the student JupyterLab.
+    ``__init__``), and so do the launcher of the student JupyterLab and the modules in ``also``
+    (the lab manifest's self-check modules of the assignment).
     """
-    wanted = {"forcelab", LAUNCHER_MODULE}
+    wanted = {"forcelab", LAUNCHER_MODULE, *also}
     for folder in notebook_dirs:
         for path in sorted(Path(folder).glob("*.ipynb")):
             wanted |= _imported_forcelab_modules(_notebook_code(path))
@@ -219,9 +222,15 @@ def build(course_root: Path, assignment: str, bundle_root: Path | None = None) -
     bundle_dir = Path(bundle_root or course_root / "bundle") / assignment
     shutil.rmtree(bundle_dir, ignore_errors=True)
     (bundle_dir / assignment).mkdir(parents=True)
-    for notebook in sorted(release_dir.glob("*.ipynb")):
-        shutil.copy(notebook, bundle_dir / assignment / notebook.name)
-    wheel = write_wheel(bundle_dir, student_modules([release_dir]))
+    spec = manifest.ASSIGNMENTS.get(assignment)  # the lab manifest's notebooks and self-checks, where it has them
+    names = spec.notebook_files if spec is not None else sorted(p.name for p in release_dir.glob("*.ipynb"))
+    missing = [name for name in names if not (release_dir / name).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{release_dir} lacks {', '.join(missing)}: generate the release first")
+    for name in names:
+        shutil.copy(release_dir / name, bundle_dir / assignment / name)
+    selfchecks = tuple(criterion.selfcheck for criterion in spec.criteria) if spec is not None else ()
+    wheel = write_wheel(bundle_dir, student_modules([bundle_dir / assignment], selfchecks))
     (bundle_dir / "README.md").write_text(
         STUDENT_README.format(assignment=assignment, wheel=wheel.name), encoding="utf-8"
     )

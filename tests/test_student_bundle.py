@@ -24,6 +24,7 @@ import pytest
 from student_env import repository_visible
 from test_notebooks import RELEASE, SOURCE, distinctive_solution_lines, read
 
+from forcelab import manifest
 from forcelab.export import NOTEBOOKS
 from grader import bundle, course
 from grader.layout import ASSIGNMENT, COURSE_ROOT, REPO_ROOT
@@ -52,6 +53,8 @@ def test_the_wheel_holds_the_student_side_library_and_nothing_of_the_instructors
     assert "forcelab/assets/arm-contact-table.xml" in assets, assets
     notebooks = sorted(p.name for p in (student_environment.bundle_dir / ASSIGNMENT).glob("*.ipynb"))
     assert notebooks == sorted(NOTEBOOKS)
+    selfchecks = {criterion.selfcheck for criterion in manifest.get(ASSIGNMENT).criteria}
+    assert selfchecks <= modules, f"the manifest's self-checks missing from the wheel: {sorted(selfchecks - modules)}"
 
 
 def grader_only_lines() -> set[str]:
