@@ -30,7 +30,9 @@ from grader import course, example_class, records
 from grader.records import records_dir
 from grader.rubric import CRITERIA
 
-pytestmark = pytest.mark.slow
+# building the example class (nbgrader's exchange) and grading it twice: more than the suite's 900 s per test
+# when the machine is shared; each fixture is built once for the module
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(2700)]
 
 A = course.ASSIGNMENT
 STUDENTS = sorted(example_class.STUDENTS)
