@@ -16,11 +16,14 @@ It measures, in one run, and prints beside each target:
    the physics runs inside nbgrader through ``GradeWithForceLab``), beside
    ``nbgrader autograde`` of a one-cell assignment run by nbgrader's own
    ``Execute`` preprocessor;
+   and the CPU time (the grader's process and the student's) of each
+   criterion and of each check;
 2. a class of copies of that submission (each with one comment line changed,
    so every submission hash differs) through ``grader.course.autograde``
-   with 2 workers, the records phase (the physics) timed apart from
-   nbgrader's phases; then the records of a few of them graded again with 1
-   worker and with 2, back to back, for the speed-up (``--full``: all);
+   with 2 workers, its phases (physics, gradebook, feedback, export) as its
+   summary line reports them; then the physics of a few of them again with 1 worker and with
+   2, back to back, for the speed-up (``--full``: all), and on a real local
+   Dask cluster (``dask scheduler`` + ``dask worker``) with 1 worker, then 2;
 3. control steps per second: bare ``mj_step``, the reference impedance loop
    in plain Python, the same loop under the grader's recording
    (``sim.record_run``, the harness's ``op_experiment``, a whole check run
@@ -41,6 +44,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import cProfile
+import dataclasses
 import json
 import os
 import pstats
@@ -78,6 +82,8 @@ TIMESTAMP = "2026-12-14 12:00:00.000000 UTC"  # nbgrader's submitted/<student>/<
 TARGET_NBGRADER_SECONDS = 30.0  # [s] one full submission through nbgrader autograde, 2 cores
 TARGET_CHECK_OVERHEAD = 2.0  # [-] time per step under the grader's machinery / plain Python loop
 TARGET_ISOLATION = 1.5  # [-] grade(isolated=True) / grade(isolated=False)
+TARGET_CLASS_PER_MINUTE = 6.5  # [submissions/min] a class of 20 at jobs=2 (a class of 200 in about 30 minutes)
+TARGET_NBGRADER_PHASES_PER_STUDENT = 1.0  # [s] gradebook + feedback per student
 
 CLASS_SIZE = 20  # submissions in the class of section 2
 JOBS_SUBSET = 4  # submissions whose records are graded again, jobs=1 then jobs=2 (--full: the whole class)
@@ -113,26 +119,6 @@ def stderr_to(path: Path):
             sys.stderr.flush()
             os.dup2(saved, 2)
             os.close(saved)
-
-
-@contextlib.contextmanager
-def nbgrader_call_log():
-    """Within the block, every ``course.nbgrader(...)`` call is logged as (command, start, end) [perf_counter s]."""
-    calls: list[tuple[str, float, float]] = []
-    original = course.nbgrader
-
-    def logged(course_root, *arguments, **options):
-        started = time.perf_counter()
-        try:
-            return original(course_root, *arguments, **options)
-        finally:
-            calls.append((arguments[0], started, time.perf_counter()))
-
-    course.nbgrader = logged
-    try:
-        yield calls
-    finally:
-        course.nbgrader = original
 
 
 def ratio(a: float, b: float) -> float:
@@ -320,6 +306,65 @@ def nbgrader_trivial(work: Path, repeat: int = 3) -> dict:
     return {"seconds": statistics.median(times), "all": times}
 
 
+def _process_cpu_seconds(pid: int | None) -> float:
+    """[s] user + system CPU of a live process (0 when there is none)."""
+    if pid is None:
+        return 0.0
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_per_check(loaded: submission.Submission) -> dict:
+    """{criterion: {check: (grader CPU [s], student process CPU [s])}} of one isolated grading.
+
+    Each criterion runs as :func:`grader.grade.grade` runs it (a fresh
+    sandbox, the same checks in order); the student's process is read from
+    /proc before and after each check, the grader's with ``time.process_time``.
+    """
+    out: dict[str, dict[str, tuple[float, float]]] = {}
+    for name in CRITERIA:
+        spent: dict[str, tuple[float, float]] = {}
+
+        def measured(check, spent=spent):
+            def function(ctx):
+                ctx.sandbox.ensure_started()
+                process = getattr(ctx.sandbox, "_process", None)
+                pid = process.pid if process is not None else None
+                own, student = time.process_time(), _process_cpu_seconds(pid)
+                try:
+                    return check.function(ctx)
+                finally:
+                    spent[check.name] = (time.process_time() - own, _process_cpu_seconds(pid) - student)
+
+            return dataclasses.replace(check, function=function)
+
+        parts = substitutes.for_parts(set())
+        with Sandbox(loaded.modules_for(grade.CRITERION_MODULES[name]), parts, None, True) as sandbox:
+            sandbox.submission = loaded
+            start_own = time.process_time()
+            sandbox.ensure_started()
+            start_student = _process_cpu_seconds(sandbox._process.pid if sandbox._process else None)
+            spent["(start and load the student's code)"] = (time.process_time() - start_own, start_student)
+            run_criterion(name, CRITERIA[name], [measured(c) for c in grade.checks_of(name)], sandbox)
+        out[name] = spent
+    return out
+
+
+def print_cpu_per_check(spent: dict) -> None:
+    print(f"  {'CPU per criterion and check (isolated)':<64}{'grader':>9}{'student':>9}{'total':>9}")
+    for name, checks in spent.items():
+        own = sum(value[0] for value in checks.values())
+        student = sum(value[1] for value in checks.values())
+        print(f"  {name:<64}{own:>8.2f}s{student:>8.2f}s{own + student:>8.2f}s")
+        for check, (own, student) in checks.items():
+            print(f"    {check[:62]:<62}{own:>8.2f}s{student:>8.2f}s{own + student:>8.2f}s")
+    total = sum(v[0] + v[1] for checks in spent.values() for v in checks.values())
+    print(f"  {'whole submission':<64}{'':>18}{total:>8.2f}s")
+
+
 def section_one(work: Path, notebooks: Path, figures: dict) -> None:
     print_section("1. One submission (the reference solution, 6 notebooks)")
     loaded = submission.load(notebooks)
@@ -331,6 +376,7 @@ def section_one(work: Path, notebooks: Path, figures: dict) -> None:
     plots = feedback_plot_seconds(isolated["result"])
     nbg = nbgrader_one_submission(work, notebooks)
     trivial = nbgrader_trivial(work)
+    spent = cpu_per_check(loaded)
     figures.update(one_isolated=isolated, nbgrader=nbg, trivial=trivial)
 
     names = list(CRITERIA)
@@ -347,6 +393,8 @@ def section_one(work: Path, notebooks: Path, figures: dict) -> None:
         f"{nbg['record_total_seconds']:>21.2f}   (record total includes the feedback plots)"
     )
     print("  ((a) forcelab grade --json prints no per-criterion times: its whole-command time is below)\n")
+    print_cpu_per_check(spent)
+    print()
     rows = [
         ("(a) forcelab grade --json, whole command", seconds(cli["seconds"]), f"score {cli['total']:g}/100"),
         ("    its start-up: forcelab grade --help", seconds(startup), "Python + cli.main's imports + argparse"),
@@ -406,84 +454,127 @@ def make_class(work: Path, notebooks: Path, size: int) -> tuple[Path, list[str]]
     return root, students
 
 
-def autograde_class(root: Path, jobs: int, students: list[str], full: bool, log_file: Path) -> dict:
-    """``course.autograde`` timed; the records phase and nbgrader's phases split by logging its nbgrader calls."""
-    with nbgrader_call_log() as calls, stderr_to(log_file):
+def autograde_class(
+    root: Path, jobs: int, students: list[str], full: bool, log_file: Path, scheduler: str | None = None
+) -> dict:
+    """``course.autograde`` timed; its phases (physics, gradebook, feedback, export) as it reports them."""
+    with stderr_to(log_file):
         started = time.perf_counter()
         result = course.autograde(
-            root, ASSIGNMENT, jobs=jobs, students=students, feedback=full, export_grades=full, log=lambda _: None
+            root,
+            ASSIGNMENT,
+            jobs=jobs,
+            students=students,
+            feedback=full,
+            export_grades=full,
+            log=lambda _: None,
+            scheduler=scheduler,
         )
         ended = time.perf_counter()
-    autogrades = [(s, e) for command, s, e in calls if command == "autograde"]
-    records_end = autogrades[0][0] if autogrades else (calls[0][1] if calls else ended)
-    phases = {
-        "records": records_end - started,
-        "gradebook": sum(e - s for s, e in autogrades),
-        "feedback": sum(e - s for command, s, e in calls if command == "generate_feedback"),
-        "export": sum(e - s for command, s, e in calls if command == "export"),
-    }
     totals = [row["total"] for row in course.class_table(root, ASSIGNMENT) if row["student"] in students]
     return {
         "seconds": ended - started,
-        "phases": phases,
+        "phases": result["seconds"],
         "graded": len(result["graded"]),
-        "nbgrader_autogrades": len(autogrades),
         "failed": result["failed"],
+        "summary": course.summary_line(result),
         "all_full_marks": all(total == 100.0 for total in totals),
     }
 
 
-def regrade_records(root: Path, students: list[str], jobs: int, log_file: Path) -> dict:
-    """The records phase alone for ``students``: their records deleted, the gradebook current (nbgrader skipped)."""
+def regrade_records(root: Path, students: list[str], jobs: int, log_file: Path, scheduler: str | None = None) -> dict:
+    """The physics phase alone for ``students``: their records deleted, the gradebook current."""
     for student in students:
         records.record_path(records_dir(root, ASSIGNMENT), student).unlink(missing_ok=True)
-    return autograde_class(root, jobs, students, False, log_file)
+    return autograde_class(root, jobs, students, False, log_file, scheduler)
 
 
-def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figures: dict) -> None:
+def dask_scaling(work: Path, root: Path, students: list[str], log_file: Path) -> dict:
+    """The physics of ``students`` on a real local Dask cluster with one worker, then with two."""
+    from grader import cluster
+
+    with cluster.LocalCluster(work / "dask", workers=1) as local_cluster:
+        local_cluster.wait_for_workers(1)
+        one = regrade_records(root, students, 1, log_file, local_cluster.address)
+        local_cluster.add_worker()
+        local_cluster.wait_for_workers(2)
+        two = regrade_records(root, students, 2, log_file, local_cluster.address)
+    return {"one": one, "two": two}
+
+
+def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figures: dict, dask: bool) -> None:
     print_section(f"2. Class throughput: {size} submissions through grader.course.autograde")
     root, students = make_class(work, notebooks, size)
     log_file = work / "autograde-stderr.log"
     two = autograde_class(root, 2, students, True, log_file)
-    # jobs=1 against jobs=2 on the same submissions, back to back (the load of the shared machine drifts)
+    # nbgrader's phases, before (a process per student) and after (the API), on the same records
     subset = students[:subset_size]
+    # jobs=1 against jobs=2 on the same submissions, back to back (the load of the shared machine drifts)
     one = regrade_records(root, subset, 1, log_file)
     two_again = regrade_records(root, subset, 2, log_file)
+    scaling = dask_scaling(work, root, subset, log_file) if dask else None
     figures.update(class_two=two, class_one=one)
 
     def per_minute(count, elapsed):
         return f"{60.0 * count / elapsed:.2f} submissions/min" if elapsed > 0 else "n/a"
 
     p2, p1, p2_again = two["phases"], one["phases"], two_again["phases"]
-    rate_1 = ratio(one["graded"], p1["records"])
-    rate_2 = ratio(two_again["graded"], p2_again["records"])
-    gradebook_each = ratio(p2["gradebook"], two["nbgrader_autogrades"])
+    rate_1 = ratio(one["graded"], p1["physics"])
+    rate_2 = ratio(two_again["graded"], p2_again["physics"])
     nbgrader_phases = p2["gradebook"] + p2["feedback"] + p2["export"]
     projected_1 = size / rate_1 + nbgrader_phases
     rows = [
-        ("jobs=2, whole autograde (records, gradebook, feedback, export)", seconds(two["seconds"]),
+        ("jobs=2, whole autograde (physics, gradebook, feedback, export)", seconds(two["seconds"]),
          per_minute(size, two["seconds"])),
-        ("        records phase (the physics, 2 workers)", seconds(p2["records"]),
-         per_minute(two["graded"], p2["records"])),
+        ("        physics phase (2 local workers)", seconds(p2["physics"]), per_minute(two["graded"], p2["physics"])),
         ("        gradebook phase (nbgrader autograde per student, serial)", seconds(p2["gradebook"]),
-         f"{per_minute(two['nbgrader_autogrades'], p2['gradebook'])}; {gradebook_each:.2f} s each"),
+         f"{ratio(p2['gradebook'], size):.2f} s per student"),
         ("        generate_feedback (whole class, one nbgrader run)", seconds(p2["feedback"]),
          f"{ratio(p2['feedback'], size):.2f} s per student"),
         ("        export", seconds(p2["export"]), ""),
-        (f"records phase only, {one['graded']} submissions, jobs=1", seconds(p1["records"]),
-         per_minute(one["graded"], p1["records"])),
-        (f"records phase only, the same {two_again['graded']}, jobs=2", seconds(p2_again["records"]),
-         f"{per_minute(two_again['graded'], p2_again['records'])}; right after jobs=1"),
-        ("records phase speed-up, jobs=2 / jobs=1", f"{ratio(rate_2, rate_1):.2f} x", "(2 cores, shared)"),
+        (f"physics phase only, {one['graded']} submissions, jobs=1", seconds(p1["physics"]),
+         per_minute(one["graded"], p1["physics"])),
+        (f"physics phase only, the same {two_again['graded']}, jobs=2", seconds(p2_again["physics"]),
+         f"{per_minute(two_again['graded'], p2_again['physics'])}; right after jobs=1"),
+        ("physics phase speed-up, jobs=2 / jobs=1", f"{ratio(rate_2, rate_1):.2f} x", "(2 cores, shared)"),
         (f"jobs=1, whole autograde of {size}, projected", seconds(projected_1),
-         f"{per_minute(size, projected_1)} (records at the jobs=1 rate + the nbgrader phases above)"),
+         f"{per_minute(size, projected_1)} (physics at the jobs=1 rate + the nbgrader phases above)"),
     ]  # fmt: skip
+    if scaling is not None:
+        d1, d2 = scaling["one"], scaling["two"]
+        dask_rate_1 = ratio(d1["graded"], d1["phases"]["physics"])
+        dask_rate_2 = ratio(d2["graded"], d2["phases"]["physics"])
+        rows += [
+            (f"Dask, 1 worker: physics of the same {d1['graded']}", seconds(d1["phases"]["physics"]),
+             per_minute(d1["graded"], d1["phases"]["physics"])),
+            (f"Dask, 2 workers: physics of the same {d2['graded']}", seconds(d2["phases"]["physics"]),
+             per_minute(d2["graded"], d2["phases"]["physics"])),
+            ("Dask speed-up, 2 workers / 1", f"{ratio(dask_rate_2, dask_rate_1):.2f} x",
+             f"(2 cores, shared); Dask vs local at 1: {ratio(dask_rate_1, rate_1):.2f} x"),
+        ]  # fmt: skip
     print_rows(rows)
-    problems = {**two["failed"], **one["failed"], **two_again["failed"]}
-    full_marks = two["all_full_marks"] and one["all_full_marks"] and two_again["all_full_marks"]
+    print(f"  the summary line of the jobs=2 run: {two['summary']}")
+    runs = [two, one, two_again] + ([scaling["one"], scaling["two"]] if scaling else [])
+    problems = {student: why for run in runs for student, why in run["failed"].items()}
+    full_marks = all(run["all_full_marks"] for run in runs)
     print(f"  every submission graded 100/100: {full_marks}; failures: {problems or 'none'}")
+    throughput = 60.0 * size / two["seconds"]
+    per_student_now = ratio(p2["gradebook"] + p2["feedback"], size)
     figures["targets"].append(
-        ("2. class throughput (no target set)", per_minute(size, two["seconds"]) + " at jobs=2", "-", None)
+        (
+            "2. class throughput at jobs=2",
+            f"{throughput:.2f}/min",
+            f">= {TARGET_CLASS_PER_MINUTE:g}/min",
+            throughput >= TARGET_CLASS_PER_MINUTE,
+        )
+    )
+    figures["targets"].append(
+        (
+            "2. nbgrader phases per student (gradebook + feedback)",
+            f"{per_student_now:.2f} s",
+            f"< {TARGET_NBGRADER_PHASES_PER_STUDENT:g} s",
+            per_student_now < TARGET_NBGRADER_PHASES_PER_STUDENT,
+        )
     )
 
 
@@ -866,6 +957,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--class-size", type=int, default=CLASS_SIZE)
     parser.add_argument("--subset", type=int, default=JOBS_SUBSET, help="submissions regraded with jobs=1 and 2")
     parser.add_argument("--full", action="store_true", help="regrade the whole class with jobs=1 and 2")
+    parser.add_argument("--no-dask", action="store_true", help="section 2 without the local Dask cluster")
     parser.add_argument("--profile", action="store_true", help="also profile one in-process grading")
     parser.add_argument("--keep", action="store_true", help="keep the temporary courses")
     args = parser.parse_args(argv)
@@ -882,7 +974,7 @@ def main(argv: list[str] | None = None) -> int:
             section_one(work, notebooks, figures)
         if 2 in sections:
             subset = args.class_size if args.full else min(args.subset, args.class_size)
-            section_two(work, notebooks, args.class_size, subset, figures)
+            section_two(work, notebooks, args.class_size, subset, figures, dask=not args.no_dask)
         if 3 in sections:
             section_three(work, loaded, figures)
         if 4 in sections:
