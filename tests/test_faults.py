@@ -247,14 +247,27 @@ def gradebook_totals(root: Path) -> dict[str, float]:
         return {s.student.id: s.score for s in submissions}
 
 
-def _proc_stat(pid: int) -> tuple[str, int] | None:
-    """(state, process group) of a process, or None if it is gone."""
+def _proc_stat(pid: int) -> tuple[str, int, int] | None:
+    """(state, process group, parent) of a process, or None if it is gone."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
     fields = stat[stat.rindex(")") + 2 :].split()
-    return fields[0], int(fields[2])
+    return fields[0], int(fields[2]), int(fields[1])
+
+
+def descendants(pid: int) -> list[int]:
+    """The live processes under ``pid`` (children, theirs, ...)."""
+    children = {int(e.name): _proc_stat(int(e.name)) for e in Path("/proc").iterdir() if e.name.isdigit()}
+    found, frontier = [], [pid]
+    while frontier:
+        parent = frontier.pop()
+        for child, stat in children.items():
+            if stat and stat[2] == parent and stat[0] not in "ZX":
+                found.append(child)
+                frontier.append(child)
+    return found
 
 
 def venv_processes() -> dict[int, str]:
@@ -582,3 +595,28 @@ def test_nbgrader_failing_for_one_student_is_reported_by_name_and_the_fixed_subm
     assert done_in_gradebook(root) == ["eve"]
     assert_no_process_left(fixed, before)
     assert_records_whole(root)
+
+
+def test_a_dask_worker_killed_mid_submission_loses_nothing_and_leaves_no_grading_behind(template, baseline, tmp_path):
+    from grader import cluster as cluster_module
+
+    root = fresh_course(template, tmp_path)
+    with cluster_module.LocalCluster(tmp_path / "dask", workers=2) as cluster:
+        cluster.wait_for_workers(2)
+        before = venv_processes()  # the cluster's own processes are not the run's
+        run = Run(root, "--scheduler", cluster.address)
+        victim = cluster.workers[0]
+
+        def grading_on_victim():  # the grading subprocess a Dask task runs (python -m grader.cluster)
+            return [pid for pid in descendants(victim.pid) if "grader.cluster" in venv_processes().get(pid, "")]
+
+        orphans = run.wait_for("the first worker grading a submission", grading_on_victim)
+        orphans = [*orphans, *(child for pid in orphans for child in descendants(pid))]  # its student processes
+        cluster.kill(victim)  # the worker and its nanny, by their process group
+        run.wait(timeout=900)
+        assert run.returncode == 0, run.log()[-3000:]
+        assert "Traceback" not in run.log()
+        assert not [pid for pid in orphans if _proc_stat(pid) and _proc_stat(pid)[0] not in "ZX"], "grading went on"
+        steps = re.findall(r"(\w+): [\d.]+/100", run.log())
+        assert sorted(steps) == sorted(STUDENTS), "a submission graded twice or not at all"
+        assert_recovered(root, baseline, [run], before)
