@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 from forcelab import plots, tasks  # noqa: E402
 from grader import feedback_estimation_contact  # noqa: E402
-from grader.rubric import TITLES, CriterionResult  # noqa: E402
+from grader.rubric import PART_TITLES, TITLES, CriterionResult  # noqa: E402
 
 
 def _png(figure) -> str:
@@ -81,6 +81,11 @@ def criterion_plots(result: CriterionResult) -> list[dict]:
     return out
 
 
+def _title(name: str) -> str:
+    """The title of a criterion or of a part of one (an autograder cell's name without its prefix)."""
+    return TITLES.get(name) or PART_TITLES.get(name, name)
+
+
 def criterion_html(name: str, criterion: dict, plot_list: list[dict] | None = None) -> str:
     """The feedback of one criterion as HTML (for a notebook cell's output)."""
     rows = []
@@ -100,7 +105,7 @@ def criterion_html(name: str, criterion: dict, plot_list: list[dict] | None = No
         for p in plot_list or []
     )
     return (
-        f"<h4>ForceLab grader: {html.escape(TITLES[name])}: {criterion['score']:g} / {criterion['max']:g}</h4>"
+        f"<h4>ForceLab grader: {html.escape(_title(name))}: {criterion['score']:g} / {criterion['max']:g}</h4>"
         f"{notes}<table><tr><th></th><th>check</th><th>points</th><th>what was measured</th></tr>"
         + "".join(rows)
         + f"</table>{images}"
@@ -108,7 +113,7 @@ def criterion_html(name: str, criterion: dict, plot_list: list[dict] | None = No
 
 
 def criterion_text(name: str, criterion: dict) -> str:
-    lines = [f"ForceLab grader: {TITLES[name]}: {criterion['score']:g} / {criterion['max']:g}"]
+    lines = [f"ForceLab grader: {_title(name)}: {criterion['score']:g} / {criterion['max']:g}"]
     lines += [f"  note: {note}" for note in criterion.get("notes", [])]
     for check in criterion["checks"]:
         lines.append(f"  [{check['score']:g}/{check['max']:g}] {check['name']}: {check['message']}")

@@ -23,6 +23,7 @@ from nbgrader.utils import is_grade
 from forcelab import manifest
 from grader import feedback, records
 from grader.records import records_dir  # lives with the records; importable from here too
+from grader.rubric import PARTS, cells
 
 CELL_PREFIX = manifest.AUTOGRADER_CELL_PREFIX
 
@@ -36,16 +37,15 @@ class GradeWithForceLab(NbGraderPreprocessor):
         assignment = resources["nbgrader"]["assignment"]
         submitted = Path(coursedir.format_path(coursedir.submitted_directory, student, assignment))
         record = records.load_or_grade(records_dir(coursedir.root, assignment), student, submitted)
-        criteria = record["grade"]["criteria"]
         known = manifest.get(assignment).criterion_names if assignment in manifest.ASSIGNMENTS else ()
+        results = cells({k: v for k, v in record["grade"]["criteria"].items() if k in known})
         for cell in nb.cells:
             grade_id = cell.metadata.get("nbgrader", {}).get("grade_id", "")
-            if cell.cell_type != "code" or not is_grade(cell) or not grade_id.startswith(CELL_PREFIX):
+            if cell.cell_type != "code" or not is_grade(cell) or grade_id not in results:
                 continue
             name = grade_id[len(CELL_PREFIX) :]
-            if name not in known or name not in criteria:
-                continue
-            result = criteria[name]
+            result = results[grade_id]
+            plots_of = None if name in PARTS else name  # a part's cell shows no plots
             points = float(cell.metadata["nbgrader"]["points"])
             score = max(0.0, min(points, float(result["score"]) * points / float(result["max"])))
             cell.execution_count = None
@@ -53,7 +53,7 @@ class GradeWithForceLab(NbGraderPreprocessor):
                 new_output(
                     "display_data",
                     data={
-                        "text/html": feedback.criterion_html(name, result, record.get("plots", {}).get(name)),
+                        "text/html": feedback.criterion_html(name, result, record.get("plots", {}).get(plots_of)),
                         "text/plain": feedback.criterion_text(name, result),
                     },
                 ),

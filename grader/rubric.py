@@ -11,6 +11,18 @@ CRITERIA = manifest.LAB07.points
 TITLES = manifest.LAB07.titles
 MAX_TOTAL = manifest.LAB07.max_total
 
+# A part of a criterion graded in another notebook's autograder cell (``autograder_<part>``): its checks
+# (those whose ``part`` names it) are scored there, the criterion's other checks in ``autograder_<criterion>``.
+PARTS = {"force_sensing": "force_control"}  # part -> its criterion
+PART_POINTS = {"force_sensing": 4.0}  # [points] of its criterion's
+PART_TITLES = {"force_sensing": "Force sensing (sensor_wrench_world, part of the force controller)"}
+CELL_PREFIX = "autograder_"
+# [points] of each autograder cell, by its name without the prefix: a criterion's cell holds what its parts do not
+CELL_POINTS = {
+    name: points - sum(PART_POINTS[part] for part, owner in PARTS.items() if owner == name)
+    for name, points in CRITERIA.items()
+} | PART_POINTS
+
 
 @dataclasses.dataclass
 class CheckResult:
@@ -18,9 +30,13 @@ class CheckResult:
     score: float
     max: float
     message: str
+    part: str | None = None  # the part of its criterion it belongs to (see PARTS), None: the criterion's own
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "score": float(self.score), "max": float(self.max), "message": self.message}
+        out = {"name": self.name, "score": float(self.score), "max": float(self.max), "message": self.message}
+        if self.part:
+            out["part"] = self.part
+        return out
 
 
 @dataclasses.dataclass
@@ -69,6 +85,29 @@ class Grade:
             },
             "isolation": self.isolation,
         }
+
+
+def cells(criteria: dict[str, dict]) -> dict[str, dict]:
+    """{grade_id: {"score", "max", "checks", "notes"}} of each autograder cell, from a grade's criteria dicts.
+
+    ``autograder_<criterion>`` scores the criterion's checks that belong to no part,
+    ``autograder_<part>`` those of that part. A criterion that could not be graded at all
+    (one "not graded" check) gives each of its cells 0 out of the cell's points.
+    """
+    out = {}
+    for criterion, result in criteria.items():
+        checks = result["checks"]
+        ungraded = len(checks) == 1 and checks[0]["name"] == "not graded"
+        for part in [None] + [p for p, owner in PARTS.items() if owner == criterion]:
+            mine = [check for check in checks if check.get("part") == part and not ungraded]
+            maximum = CELL_POINTS.get(part or criterion, float(result["max"]))  # another assignment's: its max
+            out[CELL_PREFIX + (part or criterion)] = {
+                "score": round(min(maximum, sum(check["score"] for check in mine)), 3),
+                "max": maximum,
+                "checks": mine if not ungraded else checks,
+                "notes": list(result.get("notes", [])),
+            }
+    return out
 
 
 def not_graded(name: str, reason: str, assignment: str = manifest.DEFAULT) -> CriterionResult:

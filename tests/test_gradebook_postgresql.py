@@ -103,7 +103,8 @@ def test_autograde_records_the_grades_in_a_postgresql_gradebook(postgres, tmp_pa
     assert scores == {
         "autograder_jacobian": 15.0,
         "autograder_impedance": 25.0,
-        "autograder_force_control": 25.0,
+        "autograder_force_sensing": 4.0,
+        "autograder_force_control": 21.0,
         "autograder_surface_following": 20.0,
         "autograder_analysis": 15.0,
     }

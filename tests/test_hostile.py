@@ -61,6 +61,7 @@ from bank import hostile
 from forcelab import confine
 from grader import course, grade, records, submission
 from grader.nbgrader_plugin import records_dir
+from grader.rubric import cells as rubric_cells
 from grader.sandbox import Limits
 
 # Every test that grades: slow, and only where the confinement under test exists.
@@ -610,16 +611,16 @@ def test_a_broken_notebook_submission_is_graded_fairly_through_nbgrader(batch, c
         problems += [f"a process survived: {p}" for p in outcome["survivors"]]
         problems += [f"the grader's process had a child left: {p}" for p in outcome["result"]["children"]]
         problems += [f"left in the scratch folders: {f}" for f in outcome["scratch_left"]]
-    # the gradebook gives each notebook the record's score for its criterion, and keeps the rubric's points
+    # the gradebook gives each notebook the record's score for its autograder cell, and keeps the rubric's points
     gradebook = data["gradebook"][case.student]
-    for name, criterion in record["grade"]["criteria"].items():
+    for grade_id, cell in rubric_cells(record["grade"]["criteria"]).items():
         cells = _cells_by_notebook(data["structure_after"])
-        notebook = next(nb for nb, names in cells.items() if f"autograder_{name}" in names)
+        notebook = next(nb for nb, names in cells.items() if grade_id in names)
         score, max_score = gradebook[notebook]
-        if not math.isclose(score, criterion["score"], abs_tol=1e-6):
-            problems.append(f"gradebook: {notebook} scored {score:g}, the grader gave {name} {criterion['score']:g}")
-        if not math.isclose(max_score, criterion["max"], abs_tol=1e-6):
-            problems.append(f"gradebook: {notebook} is out of {max_score:g}, the rubric says {criterion['max']:g}")
+        if not math.isclose(score, cell["score"], abs_tol=1e-6):
+            problems.append(f"gradebook: {notebook} scored {score:g}, the grader gave {grade_id} {cell['score']:g}")
+        if not math.isclose(max_score, cell["max"], abs_tol=1e-6):
+            problems.append(f"gradebook: {notebook} is out of {max_score:g}, the rubric says {cell['max']:g}")
     total = sum(score for score, _ in gradebook.values())
     if not math.isclose(data["csv"].get(case.student, -1.0), record["grade"]["total"], abs_tol=1e-6):
         problems.append(f"grades.csv: {data['csv'].get(case.student)}, the grader's total {record['grade']['total']:g}")

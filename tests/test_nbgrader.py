@@ -48,14 +48,15 @@ from nbgrader.api import Gradebook
 
 from grader import course, records
 from grader.nbgrader_plugin import records_dir
-from grader.rubric import CRITERIA
+from grader.rubric import CELL_POINTS, CELL_PREFIX, CRITERIA, cells
 
 pytestmark = pytest.mark.slow
 
 A = course.ASSIGNMENT
 TIMESTAMP = "2026-12-01 10:00:00.000000 UTC"
 STUDENTS = ("blank", "cheat", "corrupt", "empty", "inst", "tamper")
-AUTOGRADER_NOTEBOOK = {
+AUTOGRADER_NOTEBOOK = {  # autograder cell (criterion or part of one) -> its notebook
+    "force_sensing": "01_force_sensing",
     "jacobian": "02_jacobian",
     "impedance": "03_impedance_control",
     "force_control": "04_force_control",
@@ -279,18 +280,18 @@ def test_the_instructor_notebooks_score_100_and_the_blank_release_0(course_root,
 def test_every_autograder_cell_in_the_gradebook_has_its_criterions_score_from_the_record(course_root, graded):
     partial = 0
     for student in STUDENTS:
-        criteria = record(course_root, student)["grade"]["criteria"]
-        cells = gradebook_cells(course_root, student)
-        assert sorted(cells) == sorted(f"autograder_{name}" for name in CRITERIA)
-        for name, points in CRITERIA.items():
-            cell = cells[f"autograder_{name}"]
-            assert cell["max_score"] == points
+        expected = cells(record(course_root, student)["grade"]["criteria"])
+        in_gradebook = gradebook_cells(course_root, student)
+        assert sorted(in_gradebook) == sorted(CELL_PREFIX + name for name in AUTOGRADER_NOTEBOOK) == sorted(expected)
+        for name, points in CELL_POINTS.items():
+            cell = in_gradebook[CELL_PREFIX + name]
+            assert cell["max_score"] == points == expected[CELL_PREFIX + name]["max"]
             assert not cell["needs_manual_grade"], (student, name)
             assert cell["auto_score"] is not None, (student, name)
             if student == "corrupt" and AUTOGRADER_NOTEBOOK[name] + ".ipynb" == CORRUPT_NOTEBOOK:
                 assert cell["score"] == 0.0
                 continue
-            assert cell["score"] == pytest.approx(criteria[name]["score"], abs=1e-3), (student, name)
+            assert cell["score"] == pytest.approx(expected[CELL_PREFIX + name]["score"], abs=1e-3), (student, name)
             partial += 0 < cell["score"] < points
     assert partial, "some cell should carry partial credit (the tamper student's impedance bug)"
 
@@ -314,7 +315,7 @@ def test_autograder_cells_hold_the_graders_feedback_and_score_and_nothing_else(c
             assert value == pytest.approx(gradebook[grade_id]["score"], abs=1e-3), (student, grade_id)
             checked += 1
     # every student with notebooks, every autograder cell (the corrupt student has no 03)
-    assert checked == 4 * len(CRITERIA) + len(CRITERIA) - 1
+    assert checked == 4 * len(CELL_POINTS) + len(CELL_POINTS) - 1
 
 
 def test_no_stderr_or_error_output_in_any_autograded_cell(course_root, graded):
@@ -326,8 +327,8 @@ def test_no_stderr_or_error_output_in_any_autograded_cell(course_root, graded):
 
 
 def test_fake_scores_in_the_saved_notebooks_are_not_taken(course_root, graded):
-    cells = gradebook_cells(course_root, "cheat")
-    assert {name: cell["score"] for name, cell in cells.items()} == {f"autograder_{n}": 0.0 for n in CRITERIA}
+    in_gradebook = gradebook_cells(course_root, "cheat")
+    assert {name: cell["score"] for name, cell in in_gradebook.items()} == {CELL_PREFIX + n: 0.0 for n in CELL_POINTS}
     assert gradebook_totals(course_root)["cheat"] == (0.0, 100.0)
     autograded = course_root / "autograded" / "cheat" / A
     release = _read_all(course_root / "release" / A)
@@ -335,7 +336,7 @@ def test_fake_scores_in_the_saved_notebooks_are_not_taken(course_root, graded):
         (cell,) = autograder_cells(autograded / f"{notebook}.ipynb")  # one autograder cell: the copy lost its id
         original = release[f"{notebook}.ipynb"].cells[_index(release[f"{notebook}.ipynb"], f"autograder_{name}")]
         assert "".join(cell["source"]).endswith(original.source), name  # the printing source is gone
-        assert cell["metadata"]["nbgrader"]["points"] == CRITERIA[name]  # 1000 points put back to 20
+        assert cell["metadata"]["nbgrader"]["points"] == CELL_POINTS[name]  # 1000 points put back to 20
         assert "".join(cell["outputs"][-1]["data"]["text/plain"]) == "0.0"
     # the student's own cells keep their code but lose the outputs they were saved with
     for notebook in ("03_impedance_control", "04_force_control"):
@@ -377,11 +378,13 @@ def test_a_corrupt_notebook_is_reported_and_the_other_notebooks_are_graded(cours
     assert CORRUPT_NOTEBOOK in graded["failed"]["corrupt"]
     criteria = record(course_root, "corrupt")["grade"]["criteria"]
     assert any(CORRUPT_NOTEBOOK in note for note in criteria["jacobian"]["notes"])  # the student is told too
-    cells = gradebook_cells(course_root, "corrupt")
-    assert cells["autograder_impedance"]["score"] == 0.0
+    in_gradebook = gradebook_cells(course_root, "corrupt")
+    assert in_gradebook["autograder_impedance"]["score"] == 0.0
     for name in ("jacobian", "force_control", "surface_following"):
-        assert cells[f"autograder_{name}"]["score"] == criteria[name]["score"] == CRITERIA[name], name
-    assert cells["autograder_analysis"]["score"] == criteria["analysis"]["score"] > 0  # q1/q2 need notebook 03
+        assert criteria[name]["score"] == CRITERIA[name], name
+        assert in_gradebook[f"autograder_{name}"]["score"] == CELL_POINTS[name], name
+    assert in_gradebook["autograder_force_sensing"]["score"] == CELL_POINTS["force_sensing"]
+    assert in_gradebook["autograder_analysis"]["score"] == criteria["analysis"]["score"] > 0  # q1/q2 need notebook 03
     assert gradebook_totals(course_root)["corrupt"][0] == pytest.approx(
         record(course_root, "corrupt")["grade"]["total"]
     )
@@ -402,12 +405,12 @@ def test_one_broken_student_costs_no_other_students_row(course_root, graded):
 
 def test_feedback_shows_the_rubric_messages_and_the_plots(course_root, graded):
     for student in ("inst", "tamper"):
-        criteria = record(course_root, student)["grade"]["criteria"]
+        by_cell = cells(record(course_root, student)["grade"]["criteria"])
         for name, notebook in AUTOGRADER_NOTEBOOK.items():
             page = course_root / "feedback" / student / A / f"{notebook}.html"
             text = page_text(page)
-            assert f"{criteria[name]['score']:g} / {CRITERIA[name]:g}" in text
-            for check in criteria[name]["checks"]:
+            assert f"{by_cell[CELL_PREFIX + name]['score']:g} / {CELL_POINTS[name]:g}" in text
+            for check in by_cell[CELL_PREFIX + name]["checks"]:
                 assert check["name"] in text and check["message"] in text, (student, name, check["name"])
             plots = record(course_root, student)["plots"].get(name, [])
             images = page_images(page)

@@ -33,7 +33,7 @@ from nbclient.exceptions import CellExecutionError
 
 from forcelab.export import NOTEBOOKS, SOLUTION_MARKERS
 from grader import course
-from grader.rubric import CRITERIA
+from grader.rubric import CELL_POINTS, CRITERIA
 
 ROOT = Path(__file__).resolve().parent.parent
 COURSE_ROOT = ROOT / "notebooks"
@@ -308,7 +308,8 @@ def test_every_autograder_cell_is_there_with_the_rubric_points(folder):
             assert float(header.group(1)) == metadata.get("points"), f"{name} {cell_id}: header and points differ"
             found[cell_id] = (name, metadata.get("points"))
     points = {cell_id: points for cell_id, (_, points) in found.items()}
-    assert points == {f"autograder_{criterion}": value for criterion, value in CRITERIA.items()}
+    assert points == {f"autograder_{name}": value for name, value in CELL_POINTS.items()}
+    assert sum(points.values()) == sum(CRITERIA.values()) == 100.0
 
 
 # -- 4. the instructor notebooks run --------------------------------------------
