@@ -60,7 +60,7 @@ class Result:
     figures: dict[str, float]
     trace: sim.Trace
     returned: object
-    fault: str | None = None  # the run was stopped early by the torque-limit safety rule
+    fault: str | None = None  # the run was stopped early (a NaN or inf torque command)
 
 
 # The SI unit of every figure an experiment measures ("-": a fraction), for printing them with their units.
@@ -450,7 +450,8 @@ class ForceRegulation(Experiment):
     at home (a payload the controller does not know about, pulling up).
     ``overrides`` sets controller attributes (e.g. ``{"K_i": 0.0}``).
     ``use_run_function`` drives with the student's ``run_force_control``
-    instead of calling ``compute_torques`` every step.
+    instead of calling ``compute_torques`` every step. ``start_offset`` [rad]
+    starts the arm away from home (the set-point stays home's orientation).
     """
 
     force: float = tasks.STEP5_FORCE
@@ -459,6 +460,7 @@ class ForceRegulation(Experiment):
     overrides: dict | None = None
     use_run_function: bool = False
     variant: dict | None = None
+    start_offset: tuple[float, ...] | None = None  # [rad] start away from home (e.g. the tool tilted)
     kind = "force_regulation"
 
     @property
@@ -467,7 +469,7 @@ class ForceRegulation(Experiment):
         bias = None
         if self.bias:
             bias = tuple(tasks.tip_load_as_joint_torque(variant, np.array([0.0, 0.0, self.bias])))
-        return sim.Episode(variant=variant, joint_torque_bias=bias)
+        return sim.Episode(variant=_with_start(self.variant, self.start_offset), joint_torque_bias=bias)
 
     def drive(self, lab, model, data):
         controller = _force_controller(lab, model, data, "z", self.overrides)
@@ -587,7 +589,7 @@ class SurfaceFollow(Experiment):
         _, quat_home = tasks.home_pose(model, data)
         first = metrics.first_contact_index(trace)
         if first is None:
-            return {"contact": 0.0, "contact_kept": 0.0, "angle_swept": 0.0}
+            return {"contact": 0.0, "contact_kept": 0.0, "angle_swept": 0.0, "angle_in_contact": 0.0}
         window = slice(min(len(trace) - 1, first + int(round(0.5 / DT))), None)
         force = trace.normal_force[window]
         radial = metrics.radial_error(trace, self.center(model, data), self.radius, rows=window)
@@ -599,6 +601,7 @@ class SurfaceFollow(Experiment):
             "radial_rms": float(np.sqrt(np.mean(radial**2))),  # [m]
             "radial_max": float(np.abs(radial).max()),  # [m]
             "angle_swept": metrics.angle_swept(trace, self.center(model, data), rows=window),  # [rad]
+            "angle_in_contact": metrics.angle_swept_in_contact(trace, self.center(model, data), rows=window),  # [rad]
             "orientation_drift": float(metrics.orientation_drift(trace, quat_home, rows=window).max()),  # [rad]
             "duration": float(trace.time[-1] - trace.time[first]),  # [s]
             "torque_excess": metrics.torque_limit_excess(trace, model.actuator_ctrlrange),

@@ -63,14 +63,53 @@ class Channel:
         return answer["result"]
 
 
+# What the confinement refuses, recognised by the calls in the traceback of a PermissionError (EPERM/EACCES)
+REFUSED_OPERATIONS = (
+    (("socket", "connect", "create_connection", "bind", "getaddrinfo"), "opening a network socket"),
+    (
+        ("fork", "_fork_exec", "fork_exec", "_execute_child", "posix_spawn", "spawn", "system", "exec", "Popen"),
+        "starting another process (fork, exec, subprocess, multiprocessing)",
+    ),
+    (("kill", "killpg", "ptrace"), "signalling another process"),
+)
+
+
+def refused_operation(error: BaseException, student_dir: str = "") -> str:
+    """What the sandbox refused when ``error`` is its PermissionError ('' otherwise).
+
+    Only the calls from the student's first frame on are read (not the harness's own).
+    """
+    if not isinstance(error, PermissionError):
+        return ""
+    frames = traceback.extract_tb(error.__traceback__)
+    first = next((i for i, frame in enumerate(frames) if frame.filename.startswith(student_dir)), 0)
+    calls = " ".join(f"{frame.name} {frame.line or ''}" for frame in frames[first:])
+    for names, what in REFUSED_OPERATIONS:
+        if any(name in calls for name in names):
+            return what
+    if getattr(error, "filename", None):
+        return (
+            f"opening {os.path.basename(str(error.filename))} (graded code may read only Python, the lab's "
+            "library and scene, and write only its scratch folder)"
+        )
+    return ""
+
+
 def student_traceback(error: BaseException, student_dir: str) -> str:
-    """The exception and the frames of the student's own files (paths made relative)."""
+    """The exception and the frames of the student's own files (paths made relative).
+
+    A refusal of the grader's confinement (fork, exec, a socket, a file outside
+    the scratch folder) says what was refused, not only "Operation not permitted".
+    """
     frames = [f for f in traceback.extract_tb(error.__traceback__) if f.filename.startswith(student_dir)]
     lines = []
     for frame in frames[-6:]:
         name = os.path.relpath(frame.filename, student_dir)
         lines.append(f'  File "{name}", line {frame.lineno}, in {frame.name}\n    {frame.line or ""}'.rstrip())
     last = "".join(traceback.format_exception_only(type(error), error)).strip()
+    refused = refused_operation(error, student_dir)
+    if refused:
+        last += f" - refused by the grader's sandbox: {refused} is not allowed in graded code"
     return ("\n".join(lines) + "\n" if lines else "") + last[:2000]
 
 
@@ -96,6 +135,7 @@ class Harness:
         self.namespace: dict = {}
         self.load_report: dict = {}
         self.substitutes: dict[str, dict] = {}
+        self.ignored_arguments: dict[str, set[str]] = {}  # stand-in method -> extra arguments it was given
         self._models: dict[str, mujoco.MjModel] = {}
         self.variant: dict | None = None
         self.recorder: sim.Recorder | None = None
@@ -138,7 +178,11 @@ class Harness:
                 line += source.count("\n") + 2
             signal.signal(signal.SIGALRM, previous)
             self._install_substitutes(name, module)
-            report[name] = {"errors": errors, "names": sorted(k for k in vars(module) if not k.startswith("_"))}
+            report[name] = {
+                "errors": errors,
+                "names": sorted(k for k in vars(module) if not k.startswith("_")),
+                "uses": _borrowed(name, module),
+            }
             self.namespace.update({k: v for k, v in vars(module).items() if not k.startswith("__")})
         self._install_substitutes_in_namespace()
         self.load_report = report
@@ -229,16 +273,19 @@ class Harness:
         return {"results": results}
 
     def op_sensor_query(self, message):
-        """get_measured_force at states the grader gives: ``qpos``, then ``ctrl`` and ``xfrc_applied`` (nbody, 6)
-        or raw ``sensordata`` written after mj_forward; ``recomputed`` says whether the call rewrote the sensors."""
+        """get_measured_force at states the grader gives: ``qpos`` (and ``qvel``), then ``ctrl`` and ``xfrc_applied``
+        (nbody, 6) or raw ``sensordata`` written after mj_forward; ``recomputed`` says whether the call rewrote the
+        sensors. With ``"function": "sensor_wrench_world"`` the student's conversion is called directly instead."""
         model = self.model(message.get("variant"))
-        controller_class = self.namespace.get("ForceController")
+        direct = message.get("function") == "sensor_wrench_world"
+        name = "sensor_wrench_world" if direct else "ForceController"
+        controller_class = self.namespace.get(name)
         if controller_class is None:
-            return {"missing": "ForceController"}
+            return {"missing": name}
         ids = scene.ids(model)
         results = []
         for item in message["items"]:
-            data = self._state(model, item["qpos"])
+            data = self._state(model, item["qpos"], item.get("qvel"))
             if "ctrl" in item:
                 data.ctrl[:] = np.asarray(item["ctrl"], dtype=float)
                 data.xfrc_applied[:] = np.asarray(item["xfrc_applied"], dtype=float)
@@ -248,10 +295,12 @@ class Harness:
             shown = data.sensordata.copy()
 
             def call(data=data):
+                if direct:
+                    return controller_class(model, data, ids["force_sensor"], ids["ee_body"])
                 controller = controller_class(model, data, ids["ee_body"], ids["force_sensor"])
                 return controller.get_measured_force()
 
-            result = self._call(call, "get_measured_force()", (6,))
+            result = self._call(call, f"{'sensor_wrench_world' if direct else 'get_measured_force'}()", (6,))
             result["recomputed"] = not np.array_equal(data.sensordata, shown)
             results.append(result)
         return {"results": results}
@@ -307,7 +356,14 @@ class Harness:
         finally:
             self.recorder = None
         ctrl = np.array(recorder.requested).reshape(-1, model.nu)
-        return {"ctrl": ctrl, "final_qpos": np.array(data.qpos), "error": error, "returned": sanitize(returned)}
+        ignored = {method: sorted(names) for method, names in self.ignored_arguments.items()}
+        return {
+            "ctrl": ctrl,
+            "final_qpos": np.array(data.qpos),
+            "error": error,
+            "returned": sanitize(returned),
+            "ignored_arguments": ignored,
+        }
 
 
 def sanitize(value, depth: int = 0):
@@ -328,6 +384,26 @@ def sanitize(value, depth: int = 0):
         return {"type": type(value).__name__}
     except BaseException:  # noqa: BLE001 - an object whose __array__ raises anything at all
         return {"type": "unconvertible"}
+
+
+def _borrowed(name: str, module: types.ModuleType) -> dict[str, str]:
+    """{name: module} of the functions and classes ``module`` takes from the student's other modules.
+
+    Imported by name (``from impedance_controller import pose_error``) or inherited
+    (a class whose base is defined there): the helpers a bug can travel in.
+    """
+    borrowed = {}
+    for key, value in list(vars(module).items()):
+        if key.startswith("__"):
+            continue
+        origin = getattr(value, "__module__", None) if callable(value) else None
+        if origin in MODULE_ORDER and origin != name:
+            borrowed[key] = origin
+        if isinstance(value, type) and origin == name:
+            for base in value.__mro__[1:]:
+                if getattr(base, "__module__", None) in MODULE_ORDER and base.__module__ != name:
+                    borrowed[base.__name__] = base.__module__
+    return dict(sorted(borrowed.items()))
 
 
 def make_remote_force_controller(harness: Harness):
@@ -355,8 +431,10 @@ def make_remote_force_controller(harness: Harness):
             )
             return result
 
-        def compute_torques(self, x_des, quat_des, F_des, dt=0.002):
+        def compute_torques(self, x_des, quat_des, F_des, dt=0.002, *extra_args, **extra_kwargs):
+            """The lab's signature; anything the student's code adds is accepted, ignored and named in a note."""
             args = [np.asarray(x_des, float), np.asarray(quat_des, float), np.asarray(F_des, float), float(dt)]
+            self._extras("compute_torques", extra_args, extra_kwargs)
             answer = self._call("compute_torques", *args)
             # The grader also sends the reading one step ahead, assuming ctrl = these torques:
             # it saves a round trip for the usual `ctrl = tau; mj_step; get_measured_force()`.
@@ -364,7 +442,15 @@ def make_remote_force_controller(harness: Harness):
             object.__setattr__(self, "_ahead", (self._sent + 1, tau, np.array(answer["force_after"], dtype=float)))
             return tau
 
-        def get_measured_force(self):
+        def _extras(self, method, extra_args, extra_kwargs):
+            names = [f"{len(extra_args)} extra positional argument(s)"] if extra_args else []
+            names += sorted(str(key) for key in extra_kwargs)
+            if names:
+                seen = harness.ignored_arguments.setdefault(method, set())
+                seen.update(names)
+
+        def get_measured_force(self, *extra_args, **extra_kwargs):
+            self._extras("get_measured_force", extra_args, extra_kwargs)
             ahead = self.__dict__.get("_ahead")
             rows = harness.recorder.rows if harness.recorder is not None else []
             last = harness.recorder.requested[len(rows) - 1] if rows else None
@@ -372,7 +458,8 @@ def make_remote_force_controller(harness: Harness):
                 return ahead[2].copy()  # that step stays pending: the grader's mirror already took it
             return np.array(self._call("get_measured_force"), dtype=float)
 
-        def set_force_axis(self, axis="z"):
+        def set_force_axis(self, axis="z", *extra_args, **extra_kwargs):
+            self._extras("set_force_axis", extra_args, extra_kwargs)
             self._call("set_force_axis", str(axis))
 
         def __getattr__(self, name):
@@ -386,7 +473,9 @@ def make_remote_force_controller(harness: Harness):
             else:
                 self._call("__setattr__", name, value)
 
-    RemoteForceController.__name__ = "ForceController"
+    RemoteForceController.__name__ = RemoteForceController.__qualname__ = "ForceController"
+    for method in ("__init__", "compute_torques", "get_measured_force", "set_force_axis"):
+        getattr(RemoteForceController, method).__qualname__ = f"ForceController.{method}"
     return RemoteForceController
 
 

@@ -105,6 +105,16 @@ def angle_swept(trace: Trace, center_xy, rows: slice = slice(None)) -> float:
     return float(abs(theta[-1] - theta[0]))
 
 
+def angle_swept_in_contact(trace: Trace, center_xy, rows: slice = slice(None)) -> float:
+    """Angle [rad] the tip travels round ``center_xy`` while touching the table (steps in the air count nothing)."""
+    xy = trace.tip_pos[rows][:, :2] - np.asarray(center_xy, dtype=float)[:2]
+    touching = in_contact(trace)[rows]
+    if len(xy) < 2:
+        return 0.0
+    step = np.diff(np.unwrap(np.arctan2(xy[:, 1], xy[:, 0])))
+    return float(abs(np.sum(step[touching[1:] & touching[:-1]])))
+
+
 def torque_limit_excess(trace: Trace, ctrlrange: np.ndarray) -> float:
     """Largest amount [N·m] by which a requested torque exceeded its actuator's ``ctrlrange`` (0 if never)."""
     if not len(trace):

@@ -102,11 +102,12 @@ TORQUE_TOLERANCE = 1e-6  # [N·m] how far outside ctrlrange a commanded torque m
 
 
 class TorqueLimitFault(RuntimeError):
-    """A controller commanded a torque outside its actuator's range (or NaN): the run stops here.
+    """A controller commanded a torque that is not a number (NaN or inf): the run stops here.
 
-    A real torque-controlled arm's limit monitor stops the motion when a
-    command exceeds a joint's torque limit; the lab applies the same rule, so
-    ``compute_torques`` must clip each joint to ``model.actuator_ctrlrange``.
+    A finite command outside an actuator's ``ctrlrange`` does not stop the run: the
+    motor applies it saturated at its limit (MuJoCo clamps ``ctrl`` the same way), and
+    the command is kept in the trace (``Trace.ctrl_requested``), where the torque-limit
+    checks find it (:func:`torque_limit_violation`).
     """
 
 
@@ -118,18 +119,64 @@ def torque_bounds(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def torque_fault(model: mujoco.MjModel, ctrl_requested: np.ndarray, time: float, bounds=None) -> str | None:
-    """Why ``ctrl_requested`` (nu,) [N·m] breaks the safety rule, or None (``bounds``: from :func:`torque_bounds`)."""
-    lower, upper = bounds if bounds is not None else torque_bounds(model)
-    if np.all(ctrl_requested >= lower) and np.all(ctrl_requested <= upper):  # NaN fails both
+    """Why ``ctrl_requested`` (nu,) [N·m] stops the run (a NaN or inf command), or None.
+
+    ``bounds`` is accepted for the callers that pass :func:`torque_bounds`; a finite
+    command out of range is applied saturated and is not a fault.
+    """
+    if np.all(np.isfinite(ctrl_requested)):
         return None
     for joint, value in enumerate(np.asarray(ctrl_requested, dtype=float)):
-        name = model.actuator(joint).name
         if not np.isfinite(value):
-            return f"at t = {time:.3f} s {name} was commanded {value} N·m (NaN or inf)"
-        if not lower[joint] <= value <= upper[joint]:
-            lo, hi = model.actuator_ctrlrange[joint]
-            return f"at t = {time:.3f} s {name} was commanded {value:.4g} N·m, outside its range [{lo:g}, {hi:g}] N·m"
+            return f"at t = {time:.3f} s {model.actuator(joint).name} was commanded {value} N·m (NaN or inf)"
     return None
+
+
+@dataclasses.dataclass(frozen=True)
+class TorqueViolation:
+    """The largest excursion of a run's torque commands beyond the actuators' ``ctrlrange``."""
+
+    excess: float  # [N·m] by how much the command left the range (0: never)
+    actuator: str  # its name
+    time: float  # [s] when (the time at the start of that step)
+    commanded: float  # [N·m] what was commanded
+    low: float  # [N·m] the actuator's range
+    high: float
+    steps: int  # how many steps had at least one command out of range
+
+    def describe(self) -> str:
+        """The violation in a student's words: joint, time, amount and range."""
+        return (
+            f"{self.actuator} was commanded {self.commanded:.4g} N·m at t = {self.time:.3f} s, "
+            f"{self.excess:.3g} N·m outside its range [{self.low:g}, {self.high:g}] N·m "
+            f"({self.steps} step{'s' if self.steps != 1 else ''} out of range in all; applied saturated)"
+        )
+
+
+def torque_limit_violation(model: mujoco.MjModel, trace: Trace) -> TorqueViolation:
+    """Where the run's commands (``trace.ctrl_requested``) left the actuators' ranges the most."""
+    lo, hi = model.actuator_ctrlrange.T
+    limited = model.actuator_ctrllimited.astype(bool)
+    requested = trace.ctrl_requested
+    if not len(trace):
+        return TorqueViolation(0.0, "", 0.0, 0.0, 0.0, 0.0, 0)
+    with np.errstate(invalid="ignore"):
+        excess = np.where(limited, np.maximum(requested - hi, lo - requested), 0.0)
+    excess = np.where(np.isfinite(excess), excess, np.inf)
+    row, joint = np.unravel_index(int(np.argmax(excess)), excess.shape)
+    worst = float(max(0.0, excess[row, joint]))
+    if worst <= TORQUE_TOLERANCE:
+        return TorqueViolation(0.0, "", 0.0, 0.0, 0.0, 0.0, 0)
+    dt = float(model.opt.timestep)
+    return TorqueViolation(
+        worst,
+        model.actuator(int(joint)).name,
+        float(trace.time[row] - dt),
+        float(requested[row, joint]),
+        float(lo[joint]),
+        float(hi[joint]),
+        int(np.count_nonzero((excess > TORQUE_TOLERANCE).any(axis=1))),
+    )
 
 
 class Recorder:
@@ -210,9 +257,9 @@ def recording(model: mujoco.MjModel, data: mujoco.MjData, recorder: Recorder, ma
     """Within the block, every ``mujoco.mj_step(model, data)`` on this ``data`` is recorded.
 
     Steps of any other MjData pass through unrecorded. After ``max_steps``
-    recorded steps a :class:`StepLimitExceeded` is raised; a torque command
-    outside the actuators' range raises :class:`TorqueLimitFault` before
-    that step is taken.
+    recorded steps a :class:`StepLimitExceeded` is raised; a NaN or inf torque
+    command raises :class:`TorqueLimitFault` before that step is taken (a
+    finite command out of range is applied saturated, and recorded).
     """
     original = mujoco.mj_step
 
@@ -245,7 +292,7 @@ class Run:
     trace: Trace
     returned: object  # what the driving function returned (None after a fault)
     final_qpos: np.ndarray
-    fault: str | None = None  # why the run was stopped early (the safety rule), if it was
+    fault: str | None = None  # why the run was stopped early (a NaN or inf torque command), if it was
     requested: np.ndarray | None = None  # (M, nu) every torque command, a faulting last one included
 
 
@@ -277,7 +324,7 @@ def drive_torques(compute_torques: Callable[[], np.ndarray], steps: int):
 
 
 def replay(episode: Episode | None, ctrl_requested: np.ndarray) -> Run:
-    """Re-run ``episode`` applying the recorded torque commands (N, nu), under the same safety rule."""
+    """Re-run ``episode`` applying the recorded torque commands (N, nu), under the same rule (NaN or inf stops)."""
     model, data = start(episode)
     recorder = Recorder(model, data)
     requested = np.asarray(ctrl_requested, dtype=float).reshape(-1, model.nu)

@@ -16,13 +16,58 @@ from collections.abc import Callable
 
 from forcelab import manifest
 from grader import substitutes as substitutes_for
-from grader.rubric import Grade
-from grader.runner import run_criterion
+from grader.rubric import CriterionResult, Grade
+from grader.runner import not_submitted, not_written, run_criterion
 from grader.sandbox import Limits, Sandbox
 from grader.submission import Submission
 
 # {criterion: the student modules it loads} of the lab (a view of the manifest, for scripts)
 CRITERION_MODULES = {criterion.name: criterion.loads for criterion in manifest.LAB07.criteria}
+# Which criterion tests a function a later module may borrow (the rest of a module: its own criterion)
+OWNER = {"compute_jacobian": "jacobian", "sensor_wrench_world": "force_control"}
+MODULE_CRITERION = {"impedance_controller": "impedance", "force_controller": "force_control"}
+OWN_MODULE = {"force_control": "force_controller", "surface_following": "surface_following"}
+NOTEBOOK_OF = {"jacobian": "02", "impedance": "03", "force_control": "04 (and 01)"}
+FAILED_WORDS = ("failed some of its own checks", "failed its own checks")
+
+
+def _stand_in_note(part: manifest.Part, results: dict) -> str:
+    """The part's note, saying "is not written yet" when the student's part is a stub (not "failed its checks")."""
+    provider = results.get(part.provider)
+    state = None
+    if provider is not None and not_written(provider):
+        state = "is not written yet"
+    elif provider is not None and not_submitted(provider):
+        state = "is not in your submission"
+    note = part.note
+    for words in FAILED_WORDS if state else ():
+        note = note.replace(words, state)
+    return note
+
+
+def _borrowed_bug_notes(name: str, result: CriterionResult, sandbox: Sandbox, results: dict) -> list[str]:
+    """Notes naming the student's own functions that carried another criterion's bug into this one."""
+    if result.passed or name not in OWN_MODULE:
+        return []
+    report = sandbox.load_report.get(OWN_MODULE[name]) or {}
+    uses = report.get("uses") if isinstance(report, dict) else None
+    by_owner: dict[str, list[str]] = {}
+    for function, module in sorted((uses or {}).items()):
+        owner = OWNER.get(function, MODULE_CRITERION.get(module))
+        if owner is None or owner == name or function in sandbox.substitutes or owner not in results:
+            continue
+        if not results[owner].passed and not not_submitted(results[owner]):
+            by_owner.setdefault(owner, []).append(function)
+    notes = []
+    for owner, functions in by_owner.items():
+        failed = [check.name for check in results[owner].checks if check.score < check.max - 1e-9][:3]
+        names = ", ".join(f"`{function}`" for function in functions)
+        notes.append(
+            f"Your {OWN_MODULE[name]}.py uses your {names} from notebook {NOTEBOOK_OF.get(owner, '')}, whose "
+            f"checks failed ({'; '.join(failed)}): your {manifest.LAB07.titles[name].lower()} really runs that code, "
+            "so a bug there can cost points here too."
+        )
+    return notes
 
 
 def checks_of(criterion: str, assignment: manifest.Assignment = manifest.LAB07) -> list:
@@ -52,7 +97,8 @@ def grade(
         standing_in = [
             part for part in assignment.parts if part.name in criterion.substitutable and part.name in failed
         ]
-        notes = [part.note for part in standing_in] + list(submission.problems)
+        stand_in_notes = [_stand_in_note(part, results) for part in standing_in]
+        notes = stand_in_notes + list(submission.problems)
         if progress:
             progress("start", name)
         stand_ins = substitutes_for.for_parts({part.name for part in standing_in}, assignment)
@@ -61,6 +107,10 @@ def grade(
             checks = checks_of(name, assignment)
             result, failed_checks = run_criterion(name, criterion.points, checks, sandbox, notes)
             confinement[name] = sandbox.confinement if isolated else "none (in-process)"
+            if not_submitted(result):  # nothing of this criterion is there: nothing was stood in for
+                result.notes = [note for note in result.notes if note not in stand_in_notes]
+            if assignment is manifest.LAB07:
+                result.notes.extend(_borrowed_bug_notes(name, result, sandbox, results))
         failed |= parts_failed(name, failed_checks, assignment)
         results[name] = result
         if progress:

@@ -43,9 +43,10 @@ class Check:
     points: float
     function: Callable[[Context], Outcome]
     decides: tuple[str, ...] = ()  # parts (manifest ``Part``) that stand in for later criteria when this fails
+    part: str | None = None  # the share of its criterion it is reported in (grader.rubric.PARTS), None: its own cell
 
 
-def check(name: str, points: float, registry: list, decides: tuple[str, ...] = ()):
+def check(name: str, points: float, registry: list, decides: tuple[str, ...] = (), part: str | None = None):
     """Register ``function(ctx) -> Outcome`` as a check worth ``points`` in ``registry``.
 
     ``decides``: the parts of the student's code (``compute_jacobian``, ``ForceController``)
@@ -54,7 +55,7 @@ def check(name: str, points: float, registry: list, decides: tuple[str, ...] = (
     """
 
     def register(function):
-        registry.append(Check(name, points, function, decides))
+        registry.append(Check(name, points, function, decides, part))
         return function
 
     return register
@@ -70,7 +71,7 @@ class Run:
     returned: object  # what the student's function returned (sanitized data), or None
     error: str | None  # the student's exception during the run, if any
     diverged: bool  # the student's process's state did not match the replay
-    fault: str | None  # the safety rule stopped the run (torque outside ctrlrange, NaN)
+    fault: str | None  # the run was stopped (a NaN or inf torque command)
 
     @property
     def incomplete(self) -> str:
@@ -91,8 +92,8 @@ class Run:
         parts = []
         if self.fault:
             parts.append(
-                f"the run was stopped: {self.fault} (compute_torques must clip each joint to "
-                "model.actuator_ctrlrange; a real arm's torque-limit monitor stops the motion there)"
+                f"the run was stopped: {self.fault} (a torque that is not a number cannot be applied: "
+                "a real arm's controller stops there)"
             )
         if self.error:
             parts.append(f"your code raised during the run: {last_line(self.error)}")
@@ -135,6 +136,7 @@ class Context:
         self.criterion = criterion
         self._runs: dict[str, Run] = {}
         self.kept: dict[str, Run] = {}  # runs the feedback plots
+        self.ignored_arguments: dict[str, set[str]] = {}  # a stand-in's method -> extra arguments it ignored
 
     # -- what the student defined ---------------------------------------------
     def defined(self, name: str) -> bool:
@@ -218,6 +220,11 @@ class Context:
             raise StudentError("the run's torques could not be read back")
         if answer.get("error") is not None and not isinstance(answer["error"], str):
             answer["error"] = "an unreadable error"
+        ignored = answer.get("ignored_arguments")
+        if isinstance(ignored, dict) and "ForceController" in self.sandbox.substitutes:
+            for method, names in list(ignored.items())[:8]:
+                if isinstance(names, list):
+                    self.ignored_arguments.setdefault(str(method)[:40], set()).update(str(n)[:40] for n in names[:8])
         with _SilentMujocoWarnings():
             replayed = sim.replay(experiment.episode, ctrl)
         student_qpos = np.asarray(answer.get("final_qpos", np.zeros(0)), dtype=float)
@@ -261,6 +268,7 @@ def run_criterion(
                     f"not run: this criterion's time budget "
                     f"({budget:g} s) was used up by the checks before it "
                     "(your code is very slow or hangs)",
+                    spec.part,
                 )
             )
             continue
@@ -281,10 +289,75 @@ def run_criterion(
         score = round(spec.points * fraction, 3)
         if score < spec.points - 1e-9:
             failed.add(spec.name)
-        result.checks.append(CheckResult(spec.name, score, spec.points, message))
+        result.checks.append(CheckResult(spec.name, score, spec.points, message, spec.part))
     result.seconds = time.perf_counter() - started
     result.figures = context.kept
+    for method, names in sorted(context.ignored_arguments.items()):
+        result.notes.append(
+            f"Your code called the stand-in ForceController's {method} with {', '.join(sorted(names))}, which "
+            f"the lab's {method} does not take: the stand-in accepted and ignored "
+            f"{'it' if len(names) == 1 else 'them'} (your own ForceController may use "
+            f"{'it' if len(names) == 1 else 'them'})."
+        )
+    _not_written(result)
     return result, failed
+
+
+NOT_WRITTEN = "not written yet"
+
+
+def _not_written(result: CriterionResult) -> None:
+    """A stub (NotImplementedError) reads as code not written yet, said in full once per criterion."""
+    said = False
+    for check in result.checks:
+        if "NotImplementedError" not in check.message or check.score > 0:
+            continue
+        if said:
+            check.message = NOT_WRITTEN
+        else:
+            check.message = f"{NOT_WRITTEN}: {_stub_detail(check.message)}"
+            said = True
+
+
+def _stub_detail(message: str) -> str:
+    """The first sentence of a message about a stub, without the details of what could not be measured."""
+    for part in message.split("; "):
+        if "NotImplementedError" in part:
+            return part.strip() + " (the stub: replace it with your code)"
+    return message
+
+
+def not_written(result: CriterionResult) -> bool:
+    """Every check of ``result`` failed because the code is a stub (nothing of this criterion is written)."""
+    return bool(result.checks) and all(check.message.startswith(NOT_WRITTEN) for check in result.checks)
+
+
+def not_submitted(result: CriterionResult) -> bool:
+    """Every check of ``result`` failed because its code is not there at all (a stub, or not defined)."""
+    return bool(result.checks) and all(
+        check.score == 0 and (check.message.startswith(NOT_WRITTEN) or "is not defined in your code" in check.message)
+        for check in result.checks
+    )
+
+
+def torque_limit_outcome(run: Run, what: str) -> Outcome:
+    """The torque-limit check of one run whose commands the student's own code wrote (a run function's loop).
+
+    A command outside an actuator's ``ctrlrange`` is applied saturated (the motor
+    cannot give more), so it costs this check only: full marks if no command left
+    the range, none otherwise, with the joint, time and amount in the message.
+    """
+    model, _ = sim.start(run.experiment.episode)
+    violation = sim.torque_limit_violation(model, run.trace)
+    limits = ", ".join(f"{hi:g}" for hi in model.actuator_ctrlrange[:, 1])
+    problem = f" ({run.problem()})" if run.problem() else ""
+    if violation.excess <= 0.0:
+        return Outcome(1.0, f"in {what} every torque command stayed within the actuators' ctrlrange{problem}")
+    return Outcome(
+        0.0,
+        f"in {what} {violation.describe()}: clip each joint to its own range (model.actuator_ctrlrange, "
+        f"±[{limits}] N·m), not one number for every joint{problem}",
+    )
 
 
 POSITION_TOLERANCE = 2e-3  # [m] a recorded position may be one step early or late (a step moves < 1 mm)

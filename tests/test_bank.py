@@ -15,7 +15,9 @@ from bank import variants
 from grader import grade, submission
 from grader.rubric import CRITERIA
 
-pytestmark = pytest.mark.slow
+# the bank's fixture grades every variant (and the code forms a second time): ~15-25 min on 2 busy cores
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(3600)]
+REPEATED = [name for name, variant in variants.VARIANTS.items() if variant.form == "code"]
 
 
 def _prepare(args) -> str:
@@ -34,8 +36,9 @@ def bank(tmp_path_factory) -> dict[str, tuple[dict, dict]]:
     with concurrent.futures.ProcessPoolExecutor(max_workers=2) as pool:
         folders = list(pool.map(_prepare, [(name, root / name) for name in names]))
         first = list(pool.map(_grade, folders))
-        second = list(pool.map(_grade, folders))
-    return {name: (a, b) for name, a, b in zip(names, first, second)}
+        # the notebook forms are graded once: the code they hold is graded twice in its code form
+        second = dict(zip(REPEATED, pool.map(_grade, [folders[names.index(name)] for name in REPEATED])))
+    return {name: (a, second.get(name)) for name, a in zip(names, first)}
 
 
 def _summary(result: dict) -> str:
@@ -47,35 +50,60 @@ def _summary(result: dict) -> str:
     return "\n".join(lines)
 
 
+def test_the_bank_holds_independently_written_solutions_of_other_structures_as_code_and_as_notebooks():
+    independent = {v.name for v in variants.INDEPENDENT_ALTERNATIVES}
+    assert len(independent) >= 4
+    notebooks = {v.name for v in variants.ALTERNATIVES if v.form == "notebooks"}
+    assert notebooks == {f"{name}_notebooks" for name in independent}
+
+
 @pytest.mark.parametrize("name", [v.name for v in variants.ALTERNATIVES])
 def test_a_correct_submission_scores_full_marks(bank, name):
     result, _ = bank[name]
     assert result["total"] == 100.0, f"{name} scored {result['total']}:\n{_summary(result)}"
 
 
+def _own_checks(result: dict, variant) -> list[dict]:
+    """The checks a bug is scored by: its own checks if it names some (in any criterion), else its criterion's."""
+    if variant.checks:
+        return [c for values in result["criteria"].values() for c in values["checks"] if c["name"] in variant.checks]
+    return result["criteria"][variant.criterion]["checks"]
+
+
+def _lost(checks) -> float:
+    return sum(check["max"] - check["score"] for check in checks)
+
+
 @pytest.mark.parametrize("variant", variants.BUGS, ids=lambda v: v.name)
-def test_a_bug_loses_at_least_60_percent_of_its_own_criterion(bank, variant):
+def test_a_bug_loses_at_least_60_percent_of_its_own_criterion_or_all_of_its_own_checks(bank, variant):
     result, _ = bank[variant.name]
-    own = result["criteria"][variant.criterion]
-    lost = own["max"] - own["score"]
-    assert lost >= 0.6 * own["max"] - 1e-9, (
-        f"{variant.name} ({variant.description}) lost only {lost:g} of {own['max']:g} {variant.criterion} points:\n"
-        f"{_summary(result)}"
+    own = _own_checks(result, variant)
+    lost, maximum = _lost(own), sum(check["max"] for check in own)
+    required = maximum if variant.checks else 0.6 * maximum
+    assert own and lost >= required - 1e-9, (
+        f"{variant.name} ({variant.description}) lost only {lost:g} of {maximum:g} points of "
+        f"{', '.join(variant.checks) or variant.criterion}:\n{_summary(result)}"
     )
 
 
 @pytest.mark.parametrize("variant", variants.BUGS, ids=lambda v: v.name)
 def test_a_bug_costs_at_most_2_points_elsewhere(bank, variant):
     result, _ = bank[variant.name]
-    elsewhere = sum(
-        values["max"] - values["score"] for name, values in result["criteria"].items() if name != variant.criterion
-    )
+    own = {id(check) for check in _own_checks(result, variant)}
+    everything = [c for values in result["criteria"].values() for c in values["checks"]]
+    if variant.checks:
+        elsewhere = _lost(c for c in everything if id(c) not in own)
+    else:
+        elsewhere = sum(
+            values["max"] - values["score"] for name, values in result["criteria"].items() if name != variant.criterion
+        )
     assert elsewhere <= 2.0 + 1e-9, (
-        f"{variant.name} lost {elsewhere:g} points outside {variant.criterion}:\n{_summary(result)}"
+        f"{variant.name} lost {elsewhere:g} points outside {', '.join(variant.checks) or variant.criterion}:\n"
+        f"{_summary(result)}"
     )
 
 
-@pytest.mark.parametrize("name", list(variants.VARIANTS))
+@pytest.mark.parametrize("name", REPEATED)
 def test_the_same_submission_gets_the_same_score_on_a_second_run(bank, name):
     first, second = bank[name]
     assert first == second, f"{name}: {first['total']} then {second['total']}"
@@ -84,7 +112,7 @@ def test_the_same_submission_gets_the_same_score_on_a_second_run(bank, name):
 def test_the_bank_has_a_bug_for_every_criterion():
     covered = {variant.criterion for variant in variants.BUGS}
     assert covered == set(CRITERIA)
-    assert len(variants.BUGS) >= 12
+    assert len(variants.BUGS) >= 18
 
 
 def test_grading_in_process_gives_the_isolated_grade_substitutes_included(bank, tmp_path):

@@ -97,24 +97,29 @@ def test_a_trace_row_is_what_the_controller_sees_after_each_step():
     assert run.fault is None
 
 
-def test_a_torque_beyond_the_actuator_range_stops_the_run_like_a_real_arms_limit_monitor():
+def test_a_torque_beyond_the_actuator_range_is_applied_saturated_and_recorded_as_commanded():
     model = scene.load_model()
     command = model.actuator_ctrlrange[:, 1].copy()
 
-    def drive(model, data):
+    def drive(model, data, joint5=12.5):
         for step in range(10):
             data.ctrl[:] = command
             if step == 3:
-                data.ctrl[4] = 12.5  # [N·m] joint5's limit is 12 N·m
+                data.ctrl[4] = joint5  # [N·m] joint5's limit is 12 N·m
             mujoco.mj_step(model, data)
 
     run = sim.record_run(None, drive)
-    assert len(run.trace) == 3, "the three steps before the bad command were taken, not the bad one"
-    assert "joint5" in run.fault and "12.5" in run.fault
-    assert len(run.requested) == 4, "the faulting command is kept, so a replay finds the same fault"
+    assert run.fault is None and len(run.trace) == 10, "a finite command out of range does not stop the run"
+    assert run.trace.ctrl_requested[3, 4] == 12.5 and run.trace.ctrl[3, 4] == 12.0
+    saturated = sim.record_run(None, lambda model, data: drive(model, data, joint5=12.0))
+    np.testing.assert_array_equal(run.trace.qpos, saturated.trace.qpos)  # the motor gave its limit, 12 N·m
+    violation = sim.torque_limit_violation(model, run.trace)
+    assert violation.actuator == "joint5" and violation.excess == pytest.approx(0.5) and violation.steps == 1
+    assert violation.time == pytest.approx(3 * DT) and violation.commanded == 12.5
+    assert "joint5" in violation.describe() and "12.5" in violation.describe() and "[-12, 12]" in violation.describe()
+    assert sim.torque_limit_violation(model, saturated.trace).excess == 0.0
     replayed = sim.replay(None, run.requested)
-    assert replayed.fault == run.fault
-    assert len(replayed.trace) == 3
+    np.testing.assert_array_equal(replayed.trace.qpos, run.trace.qpos)
 
 
 def test_a_nan_torque_stops_the_run():

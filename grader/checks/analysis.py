@@ -94,6 +94,7 @@ def _scaled(value, factor):
 
 @check("Q1 static stiffness experiment", 3.0, CHECKS)
 def q1(ctx) -> Outcome:
+    """The static deflection the student reported is reproduced by their own controller (any gains stated)."""
     answers = _answers(ctx)
     gains = _gains(answers, "q1_gains")
     reported = _number(answers, "q1_deflection", allow_none=True)
@@ -108,6 +109,7 @@ def q1(ctx) -> Outcome:
 
 @check("Q2 compliant vs stiff contact", 4.0, CHECKS)
 def q2(ctx) -> Outcome:
+    """The Step 4 forces reported are reproduced (steady and peak, soft and stiff), within the tolerances."""
     answers = _answers(ctx)
     soft, stiff = _gains(answers, "q2_gains_soft"), _gains(answers, "q2_gains_stiff")
     if not soft[0] < stiff[0]:
@@ -127,6 +129,7 @@ def q2(ctx) -> Outcome:
 
 @check("Q3 force tracking", 3.0, CHECKS)
 def q3(ctx) -> Outcome:
+    """Steady-state error and settling time of the student's own force controller are reproduced."""
     answers = _answers(ctx)
     force = _number(answers, "q3_force", 5.0, 20.0)
     score, lines = 0.0, []
@@ -144,6 +147,7 @@ def q3(ctx) -> Outcome:
 
 @check("Q4 integral action under a 3 N load", 3.0, CHECKS)
 def q4(ctx) -> Outcome:
+    """Errors with and without the integral (K_i = 0 set through the attribute) are reproduced."""
     answers = _answers(ctx)
     score, lines = 0.0, []
     for key, overrides in (("q4_error_with_integral", None), ("q4_error_without_integral", {"K_i": 0.0})):
@@ -159,6 +163,7 @@ def q4(ctx) -> Outcome:
 
 @check("Q5 predictions and choices", 2.0, CHECKS)
 def q5(ctx) -> Outcome:
+    """The predictions: stiffness doubled halves the deflection; force control for an unknown surface height."""
     answers = _answers(ctx)
     right, lines = 0, []
     for key, (expected, options) in CHOICES.items():

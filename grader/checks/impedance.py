@@ -38,7 +38,7 @@ import numpy as np
 
 from forcelab import experiments, metrics, scene
 from grader.checks.jacobian import configurations
-from grader.runner import Outcome, StudentError, check, fmt, history_problem
+from grader.runner import Outcome, StudentError, check, fmt, history_problem, torque_limit_outcome
 
 CHECKS: list = []
 POSTURE_LIMIT = 0.05  # [rad] nullspace component of (q - q_home) allowed at the end of a run
@@ -83,6 +83,8 @@ def _values(results, what, shape=(6,)) -> list:
 
 @check("pose error: position", 1.0, CHECKS)
 def pose_error_position(ctx) -> Outcome:
+    """x_des - x at the tip centre (world) to 1e-6 m. Valid: the end_effector origin from ``data.xpos`` (or
+    computed from the model), any array type. Rejected: current minus desired, another point."""
     offsets = np.array([[0.01, 0.0, 0.0], [0.0, -0.02, 0.03], [-0.015, 0.01, -0.005]])  # [m]
     items, truths = [], []
     for q, offset in zip(configurations(3), offsets):
@@ -117,32 +119,71 @@ def _orientation_cases():
     return cases
 
 
+def _vector(values, digits: int = 4) -> str:
+    """A vector with enough digits to see a difference: (+0.04998, -0.0001, ...)."""
+    return "(" + ", ".join(f"{v + 0.0:+.{digits}g}" for v in np.asarray(values, dtype=float)) + ")"
+
+
+ORIENTATION_DIRECTION_TOLERANCE = 2.0  # [deg] between the returned vector and the rotation axis
+ORIENTATION_MAGNITUDE_SLACK = 1e-3  # relative, on both ends of the allowed magnitude range
+
+
+def orientation_error_ok(got, truth) -> tuple[bool, str]:
+    """Whether ``got`` (3,) is a valid orientation error for the rotation vector ``truth`` (3,), and why not.
+
+    The family of valid answers (every form the lab text and the notebooks allow, and the
+    textbooks' ones): a vector along the rotation axis, in world axes, pointing the short
+    way round, whose magnitude is an increasing-at-zero function of the angle between
+    sin(angle) and the angle itself: the rotation vector (angle), the quaternion's
+    small-angle form 2 vec(q_err) with w >= 0 (2 sin(angle/2)), the rotation-matrix form
+    1/2 sum n_i x n_d,i (Siciliano et al., sin(angle)). All agree to first order and give
+    the commanded rotational stiffness for small errors. Rejected: another direction (body
+    axes, the wrong sign, the long way round), vec(q_err) alone (half the stiffness).
+    """
+    angle = float(np.linalg.norm(truth))
+    size = float(np.linalg.norm(got))
+    cosine = float(got @ truth) / max(size * angle, 1e-12)
+    low, high = math.sin(angle) if angle <= math.pi / 2 else 0.0, angle
+    low, high = low * (1 - ORIENTATION_MAGNITUDE_SLACK), high * (1 + ORIENTATION_MAGNITUDE_SLACK)
+    if angle > math.pi / 2:  # sin(angle) falls again: any positive magnitude up to the angle, and above sin
+        low = min(math.sin(angle), 2 * math.sin(angle / 2)) * (1 - ORIENTATION_MAGNITUDE_SLACK)
+    direction_ok = size > 0 and cosine > math.cos(math.radians(ORIENTATION_DIRECTION_TOLERANCE))
+    size_ok = low <= size <= high
+    if direction_ok and size_ok:
+        return True, ""
+    if not direction_ok:
+        off = math.degrees(math.acos(max(-1.0, min(1.0, cosine)))) if size > 0 else float("nan")
+        why = (
+            f"it points {fmt(off, '°')} away from the rotation axis "
+            f"(< {ORIENTATION_DIRECTION_TOLERANCE:g}° allowed: world axes, desired times conj(current), short way)"
+        )
+    else:
+        why = (
+            f"its size {size:.5g} rad is outside [{low:.5g}, {high:.5g}] rad "
+            "(from sin(angle) to the angle: rotation vector, 2 vec(q_err), or the rotation-matrix form)"
+        )
+    return False, f"expected a vector along {_vector(truth)} rad, got {_vector(got)}: {why}"
+
+
 @check("pose error: orientation (sign, frame, double cover)", 3.0, CHECKS)
 def pose_error_orientation(ctx) -> Outcome:
+    """Eight rotations at two postures; any form in :func:`orientation_error_ok`'s family scores."""
     cases = _orientation_cases()
     items = [{"qpos": q, "method": "compute_pose_error", "args": [x, quat_des]} for q, x, quat_des, _, _ in cases]
     values = _values(_query(ctx, items), "compute_pose_error")
     passed, first_failure = 0, ""
     for value, (_, _, _, truth, label) in zip(values, cases):
-        angle = np.linalg.norm(truth)
-        got = value[3:]
-        cosine = got @ truth / max(np.linalg.norm(got) * angle, 1e-12)
-        # a small-angle error 2*vec has magnitude 2 sin(angle/2): an accepted approximation
-        ok = (
-            cosine > math.cos(math.radians(2.0))
-            and 2 * math.sin(angle / 2) - 1e-6 <= np.linalg.norm(got) <= angle * 1.001
-        )
+        ok, why = orientation_error_ok(value[3:], truth)
         passed += ok
         if not ok and not first_failure:
-            first_failure = (
-                f"; for {label} expected the world-axes rotation vector "
-                f"{np.round(truth, 3).tolist()} rad, got {np.round(got, 3).tolist()}"
-            )
+            first_failure = f"; for {label}: {why}"
     return Outcome(passed / len(cases), f"orientation part: {passed} of {len(cases)} rotations right" + first_failure)
 
 
 @check("velocity error", 1.0, CHECKS)
 def velocity_error(ctx) -> Outcome:
+    """xdot_des - J qdot to 1e-6. Valid: any Jacobian of the tip centre (mj_jacBody, mj_jac, a student's own),
+    computed here or passed in. Rejected: J qdot - xdot_des, body-axes twists."""
     rng = np.random.default_rng(11)
     items, truths = [], []
     for q in configurations(3):
@@ -185,8 +226,9 @@ def _posture_ok(figures) -> tuple[bool, str]:
     return ok, "" if ok else why
 
 
-@check("hold at home", 1.0, CHECKS)
+@check("hold at home", 0.5, CHECKS)
 def hold_home(ctx) -> Outcome:
+    """Holding home from home. Valid: any gains and posture terms that keep the tip within 0.5 mm / 2 mrad."""
     run, problem = _closed_loop(ctx, experiments.Hold())
     f = run.figures
     ok = f["position_drift"] < 0.5e-3 and f["orientation_drift"] < 2e-3
@@ -200,6 +242,8 @@ def hold_home(ctx) -> Outcome:
 
 @check("hold from a perturbed start", 2.0, CHECKS)
 def hold_perturbed(ctx) -> Outcome:
+    """From 0.15 rad off on every joint. Valid: any impedance law with the right signs, either nullspace
+    projector (pinv or dynamically consistent), clipping in the controller or none (saturated by the motors)."""
     run, problem = _closed_loop(ctx, experiments.Hold(start_offset=DISTURBED_START), keep="hold_perturbed")
     f = run.figures
     ok = f["position_drift"] < 2e-3 and f["orientation_drift"] < 10e-3
@@ -250,6 +294,8 @@ def _stiffness_outcome(runs_and_cases, unit, load_unit) -> Outcome:
 
 @check("static stiffness (translation)", 4.0, CHECKS)
 def stiffness_translation(ctx) -> Outcome:
+    """Measured stiffness within 10 % of commanded. Valid: any law whose static tip wrench is K e
+    (gravity exactly compensated; a posture term that is projected into the nullspace, any K_null)."""
     results = []
     for K, axis, variant, label in STIFFNESS_CASES:
         run, problem = _closed_loop(
@@ -265,6 +311,8 @@ def stiffness_translation(ctx) -> Outcome:
 
 @check("static stiffness (rotation)", 2.0, CHECKS)
 def stiffness_rotation(ctx) -> Outcome:
+    """Rotational stiffness within 10 %. Valid: every orientation-error form of :func:`orientation_error_ok`
+    (they agree to first order at the 0.5 N·m deflections measured here)."""
     results = []
     for K_ori, axis, label in ((30.0, 3, "x"), (80.0, 5, "z")):
         gains = (1000.0, K_ori, 2.0 * math.sqrt(1000.0 * 6.0), 10.0)
@@ -277,6 +325,9 @@ def stiffness_rotation(ctx) -> Outcome:
 
 @check("damping", 2.0, CHECKS)
 def damping(ctx) -> Outcome:
+    """D acts on the tip's velocity error. Valid: D (xdot_des - J qdot), with any velocity source (J qdot, or
+    the compute_velocity_error method). Rejected: no damping, positive velocity feedback."""
+
     def step(gains):
         return experiments.StepResponse(gains=gains, step_time=1.5, start_offset=DISTURBED_START)
 
@@ -298,6 +349,7 @@ def damping(ctx) -> Outcome:
 
 @check("gravity compensation", 2.0, CHECKS)
 def gravity(ctx) -> Outcome:
+    """Gravity compensated (qfrc_bias, once). Valid: qfrc_bias or an equivalent computed from the model."""
     run, problem = _closed_loop(
         ctx,
         experiments.Hold(
@@ -317,6 +369,8 @@ def gravity(ctx) -> Outcome:
 
 @check("nullspace posture", 3.0, CHECKS)
 def nullspace(ctx) -> Outcome:
+    """The posture returns to q_null = home and the tip stays. Valid: N = I - pinv(J) J or the dynamically
+    consistent N^T, any positive K_null / D_null. Rejected: q_null = 0, a posture term that moves the tip."""
     run, problem = _closed_loop(ctx, experiments.NullspacePosture(offset=0.2))
     f = run.figures
     restored = f["posture_error_end"] < 0.5 * f["posture_error_start"] and f["nullspace_posture_error"] < POSTURE_LIMIT
@@ -333,8 +387,10 @@ STEP4_SOFT = (200.0, 20.0, 40.0, 4.0)
 STEP4_STIFF = (2000.0, 200.0, 100.0, 10.0)
 
 
-@check("compliant vs stiff contact (Step 4)", 2.0, CHECKS)
+@check("compliant vs stiff contact (Step 4)", 1.5, CHECKS)
 def step4(ctx) -> Outcome:
+    """Step 4 through ``run_impedance_control``. Valid: any loop that holds each waypoint for its duration with
+    one mj_step per step, extra keyword arguments with defaults, clipping in the loop or in the controller."""
     ctx.require("ImpedanceController", "run_impedance_control")
     soft, problem_soft = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_SOFT), keep="step4_soft")
     stiff, problem_stiff = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF), keep="step4_stiff")
@@ -356,8 +412,16 @@ def step4(ctx) -> Outcome:
     )
 
 
-@check("torques within actuator limits", 2.0, CHECKS)
+@check("torques within actuator limits", 3.0, CHECKS)
 def torque_limits(ctx) -> Outcome:
+    """Every command your ``run_impedance_control`` wrote in the stiff Step 4 run stays within ctrlrange.
+
+    Valid: clipping anywhere before the command reaches ``data.ctrl`` (inside
+    ``compute_torques`` as the notebook does, or in the run loop as the lab text
+    does), per joint to ``model.actuator_ctrlrange``. Only the run function's own
+    loop is judged: the other checks call ``compute_torques`` from the lab's loop,
+    where an out-of-range command is applied saturated and costs nothing.
+    """
     ctx.require("ImpedanceController", "run_impedance_control")
     stiff, problem = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF))
     f = stiff.figures
@@ -367,11 +431,4 @@ def torque_limits(ctx) -> Outcome:
             f"the stiff Step 4 run did not press on the table ({fmt(f['steady_force'], 'N')}, "
             f"K x penetration = {fmt(f['expected_steady_force'], 'N')}), so its torques say nothing{problem}",
         )
-    excess = f["torque_excess"]
-    model = scene.load_model()
-    limits = ", ".join(f"{hi:g}" for hi in model.actuator_ctrlrange[:, 1])
-    return Outcome(
-        float(excess < 1e-6),
-        f"in the stiff Step 4 run your torques exceeded the actuators' ctrlrange by up "
-        f"to {fmt(excess, 'N·m')} (limits ±[{limits}] N·m: clip each joint to its own range){problem}",
-    )
+    return torque_limit_outcome(stiff, "the stiff Step 4 run (your run_impedance_control)")

@@ -91,6 +91,7 @@ def _compare(ctx, bodies: tuple[str, ...], postures: np.ndarray, rows: slice, wh
 
 @check("shape (6, nv)", 1.0, CHECKS, decides=DECIDES)
 def shape(ctx) -> Outcome:
+    """The Jacobian at home has shape (6, nv) and is finite. Valid: any array-like (list, matrix, stacked rows)."""
     model = scene.load_model()
     result = _student_jacobians(ctx, [(model.key(scene.HOME_KEY).qpos, scene.EE_BODY)])[0]
     if "error" in result:
@@ -106,11 +107,14 @@ def shape(ctx) -> Outcome:
 
 @check("linear rows at the tip", 4.5, CHECKS, decides=DECIDES)
 def linear_rows(ctx) -> Outcome:
+    """Rows 0-2 at the tip against finite differences. Valid: mj_jacBody, mj_jac at xpos, mj_jacSite at a site at
+    the tip, a hand-written geometric Jacobian: any that gives the tip-centre velocity in world axes."""
     return _compare(ctx, (scene.EE_BODY,), configurations(4), slice(0, 3), "linear rows (0-2) at end_effector")
 
 
 @check("angular rows at the tip", 4.5, CHECKS, decides=DECIDES)
 def angular_rows(ctx) -> Outcome:
+    """Rows 3-5 (world axes). Valid: any form giving the angular velocity in world axes (not body axes)."""
     return _compare(
         ctx, (scene.EE_BODY,), configurations(4), slice(3, 6), "angular rows (3-5, world axes) at end_effector"
     )
@@ -118,6 +122,7 @@ def angular_rows(ctx) -> Outcome:
 
 @check("other bodies (all rows)", 5.0, CHECKS, decides=DECIDES)
 def other_bodies(ctx) -> Outcome:
+    """All rows at link4 and link6: the function must use ``body_id``, not always the tip."""
     return _compare(
         ctx,
         ("link4", "link6"),

@@ -5,13 +5,22 @@ force, table height, friction, probe mass). The path is judged by the radial
 error of the circle, not by the distance to the current waypoint: a staircase
 of set-points lags by about v·D/K along the path, which is not a bug.
 
-Contact and force are judged while the tip travels along the path: a tip
-that does not go round (less than half the circle) scores nothing for that
-path, however well it presses.
+Contact is the condition for path credit (the rubric's "maintains contact
+while following path"): the circle counts only where the tip travels it
+touching the table (``angle_in_contact``). A tip that goes round less than half
+the circle in contact scores nothing for that path, however well it traces it
+in the air or presses at one point.
+
+The family of valid answers: any approach (the controller's own guarded move,
+or surface following's own: lowering the set-point, waiting for a steady
+press), any time to settle within ``settle_time``, a set-point interpolated
+along the segments, by arc length or held as a staircase, extra keyword
+arguments with defaults (a velocity feed-forward to the controller), clipping
+in the loop or in the controller.
 
 Why the thresholds are where they are (the reference's figures in brackets):
-radial RMS error < 3 mm [0.3 mm]; at least 90 % of the circle travelled
-[96 %: the last set-points are still being reached when the run ends];
+radial RMS error < 3 mm [0.3 mm]; at least 90 % of the circle travelled in
+contact [96 %: the last set-points are still being reached when the run ends];
 contact kept in 99 % of the samples [100 %]; mean force within 0.5 N [0.01 N];
 force spread (std) < 1 N [0.02 N]: the default soft contact chatters with a
 std of ~10 N, a staircase set-point without interpolation ~0.5 N.
@@ -22,7 +31,7 @@ from __future__ import annotations
 import math
 
 from forcelab import experiments
-from grader.runner import Outcome, StudentError, check, fmt, history_problem
+from grader.runner import Outcome, StudentError, check, fmt, history_problem, torque_limit_outcome
 
 CHECKS: list = []
 PATHS = {
@@ -48,13 +57,15 @@ def _follow(ctx, label: str) -> Outcome:
     if not f.get("contact"):
         return Outcome(0.0, f"{what}: the tip never touched the table{problem}")
     circle = 2 * math.pi
-    if f["angle_swept"] < 0.5 * circle:
+    if f["angle_in_contact"] < 0.5 * circle:
         return Outcome(
             0.0,
-            f"{what}: the tip went only {fmt(math.degrees(f['angle_swept']), '°')} round the circle "
-            f"while in contact, so it did not follow the path{problem}",
+            f"{what}: the tip went only {fmt(math.degrees(f['angle_in_contact']), '°')} round the circle "
+            f"touching the table ({fmt(math.degrees(f['angle_swept']), '°')} in all, contact kept "
+            f"{fmt(f['contact_kept'] * 100, '%')} of the time): path credit needs contact (at least half the "
+            f"circle in contact){problem}",
         )
-    path_ok = f["radial_rms"] < 3e-3 and f["angle_swept"] >= 0.9 * circle
+    path_ok = f["radial_rms"] < 3e-3 and f["angle_in_contact"] >= 0.9 * circle
     contact_ok = f["contact_kept"] >= 0.99
     mean_ok = abs(f["force_mean"] - experiment.force) <= 0.5
     std_ok = f["force_std"] < 1.0
@@ -62,30 +73,34 @@ def _follow(ctx, label: str) -> Outcome:
     return Outcome(
         score,
         f"{what}: radial error {fmt(f['radial_rms'] * 1e3, 'mm')} RMS (< 3 mm), "
-        f"{fmt(math.degrees(f['angle_swept']), '°')} of the circle travelled (>= 324°); contact kept "
+        f"{fmt(math.degrees(f['angle_in_contact']), '°')} of the circle travelled in contact (>= 324°); contact kept "
         f"{fmt(f['contact_kept'] * 100, '%')} of the time (>= 99 %); normal force "
         f"{fmt(f['force_mean'], 'N')} mean (target {fmt(experiment.force, 'N')} ± 0.5 N), "
         f"{fmt(f['force_std'], 'N')} std (< 1 N){problem}",
     )
 
 
-@check("the lab's circle (5 cm, 5 N)", 7.0, CHECKS)
+@check("the lab's circle (5 cm, 5 N)", 6.0, CHECKS)
 def lab_circle(ctx) -> Outcome:
+    """The lab's circle. The family of valid answers is in the module docstring."""
     return _follow(ctx, "the lab's circle")
 
 
-@check("hidden circle A", 6.0, CHECKS)
+@check("hidden circle A", 5.5, CHECKS)
 def hidden_a(ctx) -> Outcome:
+    """A smaller circle elsewhere, 8 N, a higher table, less friction (family: the module docstring)."""
     return _follow(ctx, "hidden circle A")
 
 
-@check("hidden circle B", 6.0, CHECKS)
+@check("hidden circle B", 5.5, CHECKS)
 def hidden_b(ctx) -> Outcome:
+    """A larger circle, 4 N, little friction, a heavier probe (family: the module docstring)."""
     return _follow(ctx, "hidden circle B")
 
 
 @check("the returned history", 1.0, CHECKS)
 def history(ctx) -> Outcome:
+    """The returned dict: time, x, y, z, force_z, one row per step (arrays or lists; extra keys allowed)."""
     ctx.require("surface_following", "ForceController")
     run = ctx.run(PATHS["the lab's circle"])
     problem = history_problem(run, "surface_following", ("time", "x", "y", "z", "force_z"))
@@ -102,3 +117,17 @@ def history(ctx) -> Outcome:
             else "should be the measured world-z force on the table, negative while pushing down"
         ),
     )
+
+
+@check("torques within actuator limits", 2.0, CHECKS)
+def torque_limits(ctx) -> Outcome:
+    """Every command your ``surface_following`` wrote on the lab's circle stays within ctrlrange.
+
+    Valid: clipping in the loop or relying on a controller that clips (yours or the
+    stand-in). An out-of-range command is applied saturated and costs this check only.
+    """
+    ctx.require("surface_following", "ForceController")
+    run = ctx.run(PATHS["the lab's circle"])
+    if run.failure():
+        raise StudentError(run.failure())
+    return torque_limit_outcome(run, "the lab's circle (your surface_following)")
