@@ -77,6 +77,24 @@ class Part:
 
 
 @dataclasses.dataclass(frozen=True)
+class Share:
+    """A share of a criterion's points graded in another notebook's own autograder cell (``autograder_<name>``).
+
+    The criterion's checks that name the share (``part=`` in its check module) are
+    scored there; the rest in the criterion's own cell, which carries the points left.
+    """
+
+    name: str  # e.g. "force_sensing"
+    title: str
+    points: float
+    notebook: str  # the notebook holding its autograder cell
+
+    @property
+    def autograder_cell(self) -> str:
+        return AUTOGRADER_CELL_PREFIX + self.name
+
+
+@dataclasses.dataclass(frozen=True)
 class Criterion:
     """One rubric criterion: its points, where it is graded, what it loads and what may stand in for a failed part."""
 
@@ -88,10 +106,16 @@ class Criterion:
     checks: str  # the module of its checks (``CHECKS``, and ``feedback_plots``)
     selfcheck: str  # the module of the students' public self-checks
     substitutable: tuple[str, ...] = ()  # parts (see :class:`Part`) the grader may stand in when the student's failed
+    shares: tuple[Share, ...] = ()  # shares of its points graded in other notebooks' cells
 
     @property
     def autograder_cell(self) -> str:
         return AUTOGRADER_CELL_PREFIX + self.name
+
+    @property
+    def cell_points(self) -> float:
+        """The points of its own autograder cell: its points less its shares'."""
+        return self.points - sum(share.points for share in self.shares)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -242,6 +266,14 @@ LAB07 = Assignment(
             checks="grader.checks.force_control",
             selfcheck="forcelab.selfcheck.force_control",
             substitutable=("compute_jacobian",),
+            shares=(
+                Share(
+                    "force_sensing",
+                    "Force sensing (sensor_wrench_world, part of the force controller)",
+                    4.0,
+                    "01_force_sensing.ipynb",
+                ),
+            ),
         ),
         Criterion(
             "surface_following",

@@ -27,7 +27,6 @@ CRITERION_MODULES = {criterion.name: criterion.loads for criterion in manifest.L
 OWNER = {"compute_jacobian": "jacobian", "sensor_wrench_world": "force_control"}
 MODULE_CRITERION = {"impedance_controller": "impedance", "force_controller": "force_control"}
 OWN_MODULE = {"force_control": "force_controller", "surface_following": "surface_following"}
-NOTEBOOK_OF = {"jacobian": "02", "impedance": "03", "force_control": "04 (and 01)"}
 FAILED_WORDS = ("failed some of its own checks", "failed its own checks")
 
 
@@ -63,7 +62,7 @@ def _borrowed_bug_notes(name: str, result: CriterionResult, sandbox: Sandbox, re
         failed = [check.name for check in results[owner].checks if check.score < check.max - 1e-9][:3]
         names = ", ".join(f"`{function}`" for function in functions)
         notes.append(
-            f"Your {OWN_MODULE[name]}.py uses your {names} from notebook {NOTEBOOK_OF.get(owner, '')}, whose "
+            f"Your {OWN_MODULE[name]}.py uses your {names} from {manifest.LAB07.criterion(owner).notebook}, whose "
             f"checks failed ({'; '.join(failed)}): your {manifest.LAB07.titles[name].lower()} really runs that code, "
             "so a bug there can cost points here too."
         )

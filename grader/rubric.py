@@ -13,9 +13,10 @@ MAX_TOTAL = manifest.LAB07.max_total
 
 # A part of a criterion graded in another notebook's autograder cell (``autograder_<part>``): its checks
 # (those whose ``part`` names it) are scored there, the criterion's other checks in ``autograder_<criterion>``.
-PARTS = {"force_sensing": "force_control"}  # part -> its criterion
-PART_POINTS = {"force_sensing": 4.0}  # [points] of its criterion's
-PART_TITLES = {"force_sensing": "Force sensing (sensor_wrench_world, part of the force controller)"}
+# (the manifest's ``Criterion.shares``; not to be confused with the manifest's substitutable ``Part``)
+PARTS = {share.name: c.name for c in manifest.LAB07.criteria for share in c.shares}  # part -> its criterion
+PART_POINTS = {share.name: share.points for c in manifest.LAB07.criteria for share in c.shares}  # [points]
+PART_TITLES = {share.name: share.title for c in manifest.LAB07.criteria for share in c.shares}
 CELL_PREFIX = "autograder_"
 # [points] of each autograder cell, by its name without the prefix: a criterion's cell holds what its parts do not
 CELL_POINTS = {

@@ -129,7 +129,7 @@ def test_finding_6_a_bug_in_a_helper_the_force_controller_imports_is_named_in_th
     assert result.criteria["impedance"].score < CRITERIA["impedance"]
     assert result.criteria["force_control"].score < CRITERIA["force_control"]  # it really runs the bug
     notes = " ".join(result.criteria["force_control"].notes)
-    assert "`tip_pose_error`" in notes and "notebook 03" in notes, notes
+    assert "`tip_pose_error`" in notes and "03_impedance_control" in notes, notes
     assert "`compute_jacobian`" not in notes and "`sensor_wrench_world`" not in notes
 
 

@@ -144,7 +144,14 @@ def test_a_criterions_autograder_cell_carries_its_points(ids, folder):
     )
     points = float(cells[criterion.autograder_cell]["points"])
     where = path.relative_to(ROOT)
-    assert points == criterion.points, f"{where}: {criterion.autograder_cell} carries {points:g} points"
+    assert points == criterion.cell_points, f"{where}: {criterion.autograder_cell} carries {points:g} points"
+    for share in criterion.shares:  # a share of its points graded in another notebook's cell
+        share_path = COURSE / folder / assignment.name / share.notebook
+        share_cells = _autograder_cells(_notebook(share_path))
+        assert share.autograder_cell in share_cells, f"{share_path.relative_to(ROOT)} has no {share.autograder_cell}"
+        assert float(share_cells[share.autograder_cell]["points"]) == share.points, share.autograder_cell
+        parts = {check.part for check in grade.checks_of(criterion.name, assignment)} - {None}
+        assert share.name in parts, f"{criterion.checks} has no check with part={share.name!r}"
 
 
 @pytest.mark.parametrize("ids", CRITERIA, ids=lambda ids: f"{ids[0]}/{ids[1]}")
@@ -190,6 +197,7 @@ def test_a_notebook_exists_and_exports_to_the_modules_the_manifest_says(ids):
         pytest.skip(f"{assignment.name} declares no criteria yet: its autograder cells are not graded")
     cells = set(_autograder_cells(source))
     graded_here = {c.autograder_cell for c in assignment.criteria if c.notebook == notebook.file}
+    graded_here |= {s.autograder_cell for c in assignment.criteria for s in c.shares if s.notebook == notebook.file}
     assert cells == graded_here, f"{notebook.file} has autograder cells {sorted(cells)}; the manifest {graded_here}"
 
 
