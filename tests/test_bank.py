@@ -64,10 +64,9 @@ def test_a_correct_submission_scores_full_marks(bank, name):
 
 
 def _own_checks(result: dict, variant) -> list[dict]:
-    """The checks a bug is scored by: its own checks if it names some (in any criterion), else its criterion's."""
-    if variant.checks:
-        return [c for values in result["criteria"].values() for c in values["checks"] if c["name"] in variant.checks]
-    return result["criteria"][variant.criterion]["checks"]
+    """The checks a bug is scored by: its criterion's checks it names if it names some, else all its criterion's."""
+    checks = result["criteria"][variant.criterion]["checks"]
+    return [c for c in checks if c["name"] in variant.checks] if variant.checks else checks
 
 
 def _lost(checks) -> float:

@@ -309,8 +309,8 @@ def wrench_torque(ctx) -> Outcome:
         if passed == len(readings)
         else " - take the torque about the tip centre: t_tip = t_site - (p_tip - p_site) x f_env"
     )
-    return Outcome(
-        passed / len(readings),
+    return Outcome(  # all or nothing: a wrong reference point is right only where no force is sideways
+        float(passed == len(readings)),
         f"{passed} of {len(readings)} held states right (±{WRENCH_TORQUE_TOLERANCE:g} N·m): " + "; ".join(lines) + hint,
     )
 
@@ -427,7 +427,7 @@ def regulation_5(ctx) -> Outcome:
     )
 
 
-@check("integral action under a 3 N unmodelled load", 3.0, CHECKS, decides=DECIDES)
+@check("integral action under a 3 N unmodelled load", 4.0, CHECKS, decides=DECIDES)
 def integral(ctx) -> Outcome:
     """A 3 N unmodelled load. Valid: any integral action that removes it (clamped, gated by contact, any K_i
     that settles). Rejected: no integral, an integral overwritten each step."""
@@ -456,7 +456,7 @@ def settling(ctx) -> Outcome:
     )
 
 
-@check("first-contact impact", 1.0, CHECKS)
+@check("first-contact impact", 0.5, CHECKS)
 def impact(ctx) -> Outcome:
     """Valid: any approach that arrives slowly enough (set-point ramp, velocity servo, admittance, threshold switch)."""
     run, problem = _regulation(ctx, keep="regulation_10N")
@@ -492,7 +492,7 @@ def windup(ctx) -> Outcome:
     )
 
 
-@check("position and orientation held on the other axes", 1.5, CHECKS, decides=DECIDES)
+@check("position and orientation held on the other axes", 1.0, CHECKS, decides=DECIDES)
 def other_axes(ctx) -> Outcome:
     """From a start with the tool tilted ~0.11 rad: XY and orientation held while pressing.
 

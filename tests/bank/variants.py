@@ -39,7 +39,7 @@ class Variant:
     source: Path = SOLUTIONS
     wrong_choices: bool = False  # the analysis answers get the multiple-choice questions wrong
     invented_numbers: bool = False  # the analysis numbers are not the ones the code produces
-    checks: tuple[str, ...] = ()  # a bug one check is there for: it loses all of these checks' points
+    checks: tuple[str, ...] = ()  # a bug one check is there for: it loses all of these checks' points (in criterion)
     form: str = "code"  # "code": the three .py files; "notebooks": the six notebooks holding them
 
 

@@ -236,6 +236,11 @@ class ToolWrench:
 # ---------------------------------------------------------------------------
 # Step 3: the impedance controller
 # ---------------------------------------------------------------------------
+def sensor_wrench_world(model, data, sensor_id, ee_body_id):
+    """(6,) [N, N·m] the wrench the probe applies on its environment, world axes, torque about the tip centre."""
+    return ToolWrench(model, sensor_id, ee_body_id).wrench(data)
+
+
 class ImpedanceController:
     """Cartesian impedance at the tip with gravity compensation and a nullspace posture spring.
 
