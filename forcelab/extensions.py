@@ -22,9 +22,11 @@ from forcelab.experiments import DT
 FRICTION_VARIANT = {"joint_frictionloss": 1.0, "joint_damping": 1.0}  # [N·m], [N·m·s/rad] unmodelled joint friction
 FIRST_PEAK_WINDOW = 0.5  # [s] after first contact: where the first-contact peak is looked for
 JUMP_WINDOW = 0.010  # [s] a force jump is the change of the contact force this soon after a stiffness change
+PRESS_SETTLED = 0.5  # [s] into the press: the set-point has reached x_des (the adversary raises K at 1.5 s)
 ADMITTANCE_DEFAULT_MASS = (5.0, 0.05)  # [kg], [kg·m²] the lab's reference virtual inertia
 ADMITTANCE_DEFAULT_STIFFNESS = (300.0, 30.0)  # [N/m], [N·m/rad]
 MODULES = manifest.all_module_names()  # the student modules on sys.path (the manifest's)
+PHASE_CODES = {"free": 0, "approach": 1, "contact": 2, "retract": 3}  # the phases, as numbers for the wire
 
 
 @dataclasses.dataclass
@@ -64,14 +66,22 @@ class ExtensionExperiment:
     """Base class: subclasses are dataclasses of their parameters."""
 
     kind = "extension"
+    measures_returned = True  # measure() also reads what the student's run function returned
+    # The extension controllers solve the task-space inertia every step (the reference: ~0.7 ms a step, about
+    # twice the core lab's): the grader's wall-time budget per step is this many times the core lab's.
+    step_cost = 4.0
 
     @property
     def episode(self) -> sim.Episode:
         return sim.Episode()
 
     @property
+    def planned_steps(self) -> int:
+        return int(round(self.duration / DT))
+
+    @property
     def max_steps(self) -> int:
-        return int(round(self.duration / DT)) + 10
+        return self.planned_steps + 10
 
     def drive(self, lab: ExtensionLab, model, data):
         raise NotImplementedError
@@ -193,9 +203,14 @@ class AdmittancePush(ExtensionExperiment):
         return np.array([metrics.rotation_vector(quat_home, q)[self.axis - 3] for q in trace.tip_quat])
 
     def expected(self) -> dict[str, float]:
-        """The virtual model's figures: final deflection, natural frequency, damping ratio, overshoot."""
+        """The virtual model's figures: final deflection, natural frequency, damping ratio, overshoot.
+
+        With no spring (K = 0) the model has no final deflection: every figure is NaN.
+        """
         index = 0 if self.axis < 3 else 1
         M, K = self.mass[index], self.stiffness[index]
+        if K <= 0.0:
+            return dict.fromkeys(("deflection", "natural_frequency", "damping_ratio", "overshoot"), float("nan"))
         D = 2.0 * np.sqrt(M * K) if self.damping is None else self.damping[index]
         zeta = D / (2.0 * np.sqrt(M * K))
         return {
@@ -206,12 +221,15 @@ class AdmittancePush(ExtensionExperiment):
         }
 
     def measure(self, trace, model, data, returned=None):
+        returned = unwrap(returned)
         expected = self.expected()
         if len(trace) < 20 or not np.all(np.isfinite(trace.tip_pos)):
             return {"deflection": 0.0, "stiffness": float("inf"), "natural_frequency": 0.0, "overshoot": float("inf")}
         moved = self.displacement(trace, model, data)
         end = metrics.window_from_end(trace, 0.1)
         deflection = float(moved[end].mean())
+        if not np.isfinite(expected["deflection"]):  # no spring: no step response to fit
+            return {"deflection": deflection, "stiffness": 0.0, "natural_frequency": 0.0, "overshoot": 0.0}
         wn, zeta = second_order_fit(trace.time, moved, expected["deflection"])
         return {
             "deflection": deflection,  # [m] or [rad]
@@ -254,6 +272,7 @@ class AdmittancePress(ExtensionExperiment):
             mujoco.mj_step(model, data)
 
     def measure(self, trace, model, data, returned=None):
+        returned = unwrap(returned)
         if len(trace) < int(round(self.duration / DT)):
             return {"steady_force": 0.0, "force_std": float("inf"), "peak_force": float("inf")}
         mean, std = metrics.steady_normal_force(trace, 1.0)
@@ -300,6 +319,7 @@ class VariableImpedanceTask(ExtensionExperiment):
         return _run_with_tank_limits(lab, controller, self.task(model, data))
 
     def measure(self, trace, model, data, returned=None):
+        returned = unwrap(returned)
         task = self.task(model, data)
         figures = dict.fromkeys(
             ("free_tracking_error", "approach_time", "first_peak", "steady_force", "expected_force", "peak_ratio"),
@@ -324,7 +344,7 @@ class VariableImpedanceTask(ExtensionExperiment):
         figures["expected_force"] = float(K_z * penetration)  # [N] K_contact x penetration
         figures["peak_ratio"] = figures["first_peak"] / max(figures["steady_force"], 1e-9)
         phase = _reported_phases(returned, len(trace))
-        contact_rows = np.flatnonzero(phase[first:] == "contact")
+        contact_rows = np.flatnonzero(phase[first:] == PHASE_CODES["contact"])
         figures["contact_phase_delay"] = float(contact_rows[0] * DT) if contact_rows.size else float("inf")  # [s]
         figures.update(_tank_figures(returned))
         return figures
@@ -346,11 +366,12 @@ def _reported(returned, key: str, row: int, column: int | None = None) -> float:
 
 
 def _reported_phases(returned, rows: int) -> np.ndarray:
+    """(rows,) the reported phase codes (PHASE_CODES; -1 where unknown or missing)."""
     try:
-        phase = np.asarray(returned["phase"]).astype(str)
+        phase = np.asarray(returned["phase"], dtype=float)
     except (KeyError, TypeError, ValueError):
-        return np.full(rows, "", dtype=str)
-    return phase if len(phase) == rows else np.full(rows, "", dtype=str)
+        return np.full(rows, -1.0)
+    return phase if phase.shape == (rows,) else np.full(rows, -1.0)
 
 
 def _tank_figures(returned) -> dict[str, float]:
@@ -381,6 +402,8 @@ def _run_with_tank_limits(lab, controller, task):
     """The student's run, its history plus the controller's ``tank_min`` (for the tank's figures)."""
     history = dict(lab.run_variable_impedance(controller, task, DT))
     history["tank_min"] = float(getattr(controller, "tank_min", float("nan")))
+    if "phase" in history:  # strings do not cross to the grader: send each phase's code (-1: not a phase)
+        history["phase"] = np.array([PHASE_CODES.get(str(phase), -1) for phase in np.asarray(history["phase"])])
     return history
 
 
@@ -397,7 +420,12 @@ class TankAdversary(ExtensionExperiment):
     factor: float = 10.0
     raise_after: float = 1.5  # [s] into the press
     hold_after: float = 1.5  # [s] pressing after the raise
+    table_offset: float = 0.0  # [m] the real table top minus the nominal one (the task aims at the nominal)
     kind = "tank_adversary"
+
+    @property
+    def episode(self):
+        return VariableImpedanceTask(table_offset=self.table_offset).episode
 
     def task(self, model, data) -> tasks.ContactTask:
         full = tasks.press_and_slide(model, data)
@@ -444,39 +472,47 @@ class TankAdversary(ExtensionExperiment):
                     target = list(controller.phase_stiffness["contact"])
                     target[2] *= factor
                     controller.phase_stiffness["contact"] = target
-                    self.raised = True
+                    self.raised, self.target = True, float(target[2])
                 return task.x_des(time)
 
             def segment_start(self, name):
                 return task.segment_start(name)
 
-        return _run_with_tank_limits(lab, controller, Scheduled())
+        schedule = Scheduled()
+        history = _run_with_tank_limits(lab, controller, schedule)
+        history["stiffness_target"] = getattr(schedule, "target", float("nan"))  # [N/m] the raised target
+        return history
 
     def measure(self, trace, model, data, returned=None):
+        returned = unwrap(returned)
         task = self.task(model, data)
         figures = {"force_jump": float("inf"), "energy_requested": float("nan"), "energy_paid": float("nan")}
         if len(trace) < int(round(task.duration / DT)):
             return figures
         K = _reported_array(returned, "K", (len(trace), 6))
         energy = _reported_array(returned, "tank_energy", (len(trace),))
-        x_set = _reported_array(returned, "x_set", (len(trace), 3))
         if K is None or energy is None:
             return figures
-        force = trace.normal_force
-        lag = int(round(JUMP_WINDOW / DT))
-        changed = np.flatnonzero(np.any(np.abs(np.diff(K[:, :3], axis=0)) > 1e-9, axis=1)) + 1
-        jumps = [abs(force[min(k + lag, len(force) - 1)] - force[k - 1]) for k in changed]
-        figures["force_jump"] = float(max(jumps, default=0.0))  # [N]
+        # the spring's stretch along z, measured: the task's set-point (reached long before the raise) minus the tip
+        x_des_z = np.array([task.x_des(t - DT)[2] for t in trace.time])
+        error = x_des_z - trace.tip_pos[:, 2]  # [m]
+        dK = np.diff(K, axis=0, prepend=K[:1])  # (N, 6) each step's stiffness change
+        # the spring-force change the stiffness changes cause, dK e, summed over every JUMP_WINDOW
+        caused = np.abs(dK[:, :3]).sum(axis=1) * np.abs(error)  # [N] per step (z carries the stretch here)
+        pressed = trace.time >= task.segment_start("press") + PRESS_SETTLED  # the set-point is at x_des by then
+        caused = np.where(pressed, caused, 0.0)
+        lag = max(1, int(round(JUMP_WINDOW / DT)))
+        windows = np.convolve(caused, np.ones(lag), mode="valid") if len(caused) >= lag else caused
+        figures["force_jump"] = float(windows.max(initial=0.0))  # [N]
         k_raise = int(np.searchsorted(trace.time, self.raise_time(task)))
-        error = (
-            x_set[:, 2] - trace.tip_pos[:, 2]
-            if x_set is not None
-            else task.x_des(trace.time[-1])[2] - trace.tip_pos[:, 2]
-        )
-        dK = np.diff(K[:, 2], prepend=K[0, 2])
         figures["displacement"] = float(error[k_raise - 1])  # [m]
-        figures["energy_requested"] = float(0.5 * (self.factor - 1.0) * K[k_raise - 1, 2] * error[k_raise - 1] ** 2)
-        figures["energy_paid"] = float(np.sum(0.5 * dK[k_raise:] * error[k_raise:] ** 2))  # [J] ground-truth e
+        try:
+            target = float(returned["stiffness_target"])
+        except (KeyError, TypeError, ValueError):
+            target = float(K[k_raise - 1, 2] * self.factor)
+        figures["stiffness_target"] = target  # [N/m] what the adversary asked the contact phase for
+        figures["energy_requested"] = float(0.5 * (target - K[k_raise - 1, 2]) * error[k_raise - 1] ** 2)  # [J]
+        figures["energy_paid"] = float(np.sum(0.5 * dK[k_raise:, 2] * error[k_raise:] ** 2))  # [J] measured e
         figures["tank_before"] = float(energy[k_raise - 1])  # [J]
         figures["tank_available"] = float(energy[k_raise - 1] - float(returned.get("tank_min", np.nan)))  # [J]
         figures["tank_drop"] = float(energy[k_raise - 1] - energy[-1])  # [J]
@@ -528,6 +564,7 @@ class ImpactPress(ExtensionExperiment):
             mujoco.mj_step(model, data)
 
     def measure(self, trace, model, data, returned=None):
+        returned = unwrap(returned)
         first = metrics.first_contact_index(trace)
         if first is None:
             return {"first_peak": 0.0, "steady_force": 0.0, "contact_speed": 0.0}
@@ -538,3 +575,59 @@ class ImpactPress(ExtensionExperiment):
             "steady_force": metrics.steady_normal_force(trace, 0.3)[0],  # [N]
             "contact_speed": float(speed),  # [m/s] just before contact
         }
+
+
+@dataclasses.dataclass
+class AdmittanceTrajectory(ExtensionExperiment):
+    """``run_admittance_control`` over home and a point ``offset`` [m] away, ``duration_per_point`` [s] each."""
+
+    offset: tuple[float, float, float] = (0.02, 0.0, -0.01)
+    duration_per_point: float = 0.6
+    kind = "admittance_trajectory"
+
+    @property
+    def duration(self) -> float:
+        return 2 * self.duration_per_point
+
+    def drive(self, lab, model, data):
+        x_home, quat_home = tasks.home_pose(model, data)
+        ids = scene.ids(model)
+        controller = lab.AdmittanceController(model, data, ids["ee_body"], ids["force_sensor"])
+        waypoints = [x_home, x_home + np.asarray(self.offset)]
+        return lab.run_admittance_control(controller, waypoints, quat_home, self.duration_per_point, DT)
+
+    def measure(self, trace, model, data, returned=None):
+        returned = unwrap(returned)
+        x_home, _ = tasks.home_pose(model, data)
+        if len(trace) < self.planned_steps:
+            return {"final_error": float("inf")}
+        target = x_home + np.asarray(self.offset)
+        return {"final_error": float(np.linalg.norm(trace.tip_pos[-1] - target))}  # [m]
+
+
+KINDS = {
+    cls.kind: cls
+    for cls in (
+        AdmittancePush,
+        AdmittancePress,
+        VariableImpedanceTask,
+        TankAdversary,
+        ImpactPress,
+        AdmittanceTrajectory,
+    )
+}
+
+
+def make(spec: dict) -> ExtensionExperiment:
+    """Rebuild an extension experiment from its ``spec()`` (JSON lists back to tuples)."""
+    params = {
+        name: tuple(value) if isinstance(value, list) else value for name, value in (spec.get("params") or {}).items()
+    }
+    return KINDS[spec["kind"]](**params)
+
+
+def unwrap(returned):
+    """What the student's run returned, as the wire carried it ({"dict": {key: {"array": ...}}}), as a plain dict."""
+    if isinstance(returned, dict) and isinstance(returned.get("dict"), dict):
+        return {key: value.get("array") for key, value in returned["dict"].items() if isinstance(value, dict)}
+    return returned
