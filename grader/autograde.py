@@ -298,6 +298,13 @@ def _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, fail
     progress = Progress(len(to_grade), "grading")
 
     def on_record(student, record, problem):
+        if problem is not None and client.status != "running":  # its futures were cancelled: nothing more comes
+            address = getattr(getattr(client, "scheduler", None), "address", "")
+            raise CourseError(
+                f"lost the Dask scheduler {address} after {run['done']} of {run['total']} "
+                "submissions (their records are kept): start it again, or run without --scheduler, then run the "
+                "same command again to resume"
+            )
         if problem is not None:
             failed[student] = problem
             progress.step(f"{student}: FAILED")

@@ -286,23 +286,27 @@ def venv_processes() -> dict[int, str]:
     return found
 
 
-def run_leftovers(run: Run, before: dict[int, str]) -> dict[int, str]:
-    """The run's processes still alive: in its process group, or new processes of the virtual environment."""
+def run_leftovers(run: Run, before: dict[int, str], others: tuple[int, ...] = ()) -> dict[int, str]:
+    """The run's processes still alive: in its process group, or new processes of the virtual environment.
+
+    ``others``: processes that are not the run's (a Dask cluster's), whose descendants are theirs too.
+    """
     left = {}
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
             stat = _proc_stat(int(entry.name))
             if stat and stat[0] not in "ZX" and stat[1] == run.pid:
                 left[int(entry.name)] = f"in the run's process group: {(entry / 'cmdline').read_bytes()[:200]!r}"
+    theirs = {child for pid in others for child in descendants(pid)}
     for pid, command in venv_processes().items():
-        if pid not in before:
+        if pid not in before and pid not in theirs:
             left.setdefault(pid, f"a new process of the virtual environment: {command[:200]}")
     return left
 
 
-def assert_no_process_left(run: Run, before: dict[int, str]) -> None:
+def assert_no_process_left(run: Run, before: dict[int, str], others: tuple[int, ...] = ()) -> None:
     deadline = time.monotonic() + STOP_TIMEOUT
-    while (left := run_leftovers(run, before)) and time.monotonic() < deadline:
+    while (left := run_leftovers(run, before, others)) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not left, f"processes of the run are still running: {left}"
 
@@ -620,3 +624,25 @@ def test_a_dask_worker_killed_mid_submission_loses_nothing_and_leaves_no_grading
         steps = re.findall(r"(\w+): [\d.]+/100", run.log())
         assert sorted(steps) == sorted(STUDENTS), "a submission graded twice or not at all"
         assert_recovered(root, baseline, [run], before)
+
+
+def test_a_lost_dask_scheduler_stops_the_run_with_a_message_and_the_rerun_resumes(template, baseline, tmp_path):
+    from grader import cluster as cluster_module
+
+    root = fresh_course(template, tmp_path)
+    with cluster_module.LocalCluster(tmp_path / "dask", workers=2) as cluster:
+        cluster.wait_for_workers(2)
+        before = venv_processes()
+        lost = Run(root, "--scheduler", cluster.address)
+        lost.wait_for("a first grade record", lambda: record_files(root))
+        cluster.kill(cluster.scheduler)
+        lost.wait(timeout=120)
+        assert lost.returncode == 2, lost.log()[-3000:]
+        assert "Traceback" not in lost.log()
+        assert f"lost the Dask scheduler {cluster.address}" in lost.lines()[-1]
+        assert_no_process_left(lost, before, others=tuple(worker.pid for worker in cluster.workers))
+        kept = len(record_files(root))
+        assert_records_whole(root)
+    again = rerun(root)  # here, without the cluster
+    assert f"{kept} already graded" in again.log()
+    assert_recovered(root, baseline, [again], before)
