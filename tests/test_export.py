@@ -38,6 +38,13 @@ def marked(module: str, body: str) -> dict:
     return code_cell(f"# forcelab: export to {module}.py\n{body}")
 
 
+def answered(module: str, body: str) -> dict:
+    """An export cell the student wrote: nbgrader's solution cell, its stub replaced."""
+    cell = marked(module, body)
+    cell["metadata"]["nbgrader"] = {"solution": True, "grade": False, "locked": False, "grade_id": f"answer_{module}"}
+    return cell
+
+
 @pytest.fixture
 def isolated_imports():
     """The lab module names free for this test's own versions; sys.path and sys.modules put back afterwards."""
@@ -193,11 +200,11 @@ def test_use_student_code_writes_the_modules_and_reloads_them_after_an_edit(tmp_
 
         def save_notebook_01(value):
             body = f"VALUE = {value}\n\n\ndef gain():\n    return VALUE\n"
-            write_notebook(tmp_path, "01_force_sensing.ipynb", [marked("impedance_controller", body)])
+            write_notebook(tmp_path, "01_force_sensing.ipynb", [answered("impedance_controller", body)])
 
         save_notebook_01(1)
         body = "from impedance_controller import gain\n\n\ndef doubled():\n    return 2 * gain()\n"
-        write_notebook(tmp_path, "04_force_control.ipynb", [marked("force_controller", body)])
+        write_notebook(tmp_path, "04_force_control.ipynb", [answered("force_controller", body)])
 
         written = export.use_student_code(tmp_path)
         assert (tmp_path / "impedance_controller.py").exists() and (tmp_path / "force_controller.py").exists()
