@@ -17,7 +17,6 @@ so an estimate made from MuJoCo's contact forces reads nothing either.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from collections.abc import Callable
 
 import mujoco
@@ -41,7 +40,7 @@ MODULES = manifest.all_module_names()  # the student modules on sys.path (the ma
 
 
 @dataclasses.dataclass
-class EstimationContactLab:
+class EstimationContactLab(experiments.StudentCode):
     """The student's code for notebooks 09 and 10 (None where missing)."""
 
     MomentumObserver: type | None = None
@@ -53,19 +52,7 @@ class EstimationContactLab:
     MultiContactController: type | None = None
     run_multi_contact: Callable | None = None
 
-    @classmethod
-    def from_namespace(cls, namespace: dict) -> EstimationContactLab:
-        return cls(**{field.name: namespace.get(field.name) for field in dataclasses.fields(cls)})
-
-    @classmethod
-    def from_modules(cls) -> EstimationContactLab:
-        namespace = {}
-        for module_name in MODULES:
-            try:
-                namespace.update(vars(importlib.import_module(module_name)))
-            except ImportError:
-                continue
-        return cls.from_namespace(namespace)
+    MODULE_NAMES = MODULES
 
 
 class Experiment(ExtensionExperiment):

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 from collections.abc import Callable
+from typing import ClassVar
 
 import mujoco
 import numpy as np
@@ -26,8 +27,34 @@ from forcelab import manifest, metrics, scene, sim, tasks
 DT = 0.002  # [s] the scene's timestep; the lab's functions take it as ``dt``
 
 
+class StudentCode:
+    """A dataclass of the student's functions and classes, ``None`` where missing (subclass it, as :class:`Lab`).
+
+    ``MODULE_NAMES`` are the student modules :meth:`from_modules` imports from ``sys.path``.
+    """
+
+    MODULE_NAMES: ClassVar[tuple[str, ...]] = tuple(manifest.LAB07.module_names)
+
+    @classmethod
+    def from_namespace(cls, namespace: dict):
+        """From a dict such as a notebook's ``globals()``."""
+        return cls(**{field.name: namespace.get(field.name) for field in dataclasses.fields(cls)})
+
+    @classmethod
+    def from_modules(cls):
+        """From the student modules (``MODULE_NAMES``) found on ``sys.path``."""
+        namespace = {}
+        for module_name in cls.MODULE_NAMES:
+            try:
+                module = importlib.import_module(module_name)
+            except ImportError:
+                continue
+            namespace.update(vars(module))
+        return cls.from_namespace(namespace)
+
+
 @dataclasses.dataclass
-class Lab:
+class Lab(StudentCode):
     """The student's code, whatever of it exists (``None`` where missing)."""
 
     compute_jacobian: Callable | None = None
@@ -36,23 +63,6 @@ class Lab:
     ForceController: type | None = None
     run_force_control: Callable | None = None
     surface_following: Callable | None = None
-
-    @classmethod
-    def from_namespace(cls, namespace: dict) -> Lab:
-        """From a dict such as a notebook's ``globals()``."""
-        return cls(**{field.name: namespace.get(field.name) for field in dataclasses.fields(cls)})
-
-    @classmethod
-    def from_modules(cls) -> Lab:
-        """From the lab's student modules (the manifest's) found on ``sys.path``."""
-        namespace = {}
-        for module_name in manifest.LAB07.module_names:
-            try:
-                module = importlib.import_module(module_name)
-            except ImportError:
-                continue
-            namespace.update(vars(module))
-        return cls.from_namespace(namespace)
 
 
 @dataclasses.dataclass

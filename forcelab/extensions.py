@@ -10,13 +10,12 @@ notebooks, ``benchmarks/extensions.py`` and the grader measure with these.
 from __future__ import annotations
 
 import dataclasses
-import importlib
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
-from forcelab import manifest, metrics, scene, sim, tasks
+from forcelab import experiments, manifest, metrics, scene, sim, tasks
 from forcelab.experiments import DT
 
 FRICTION_VARIANT = {"joint_frictionloss": 1.0, "joint_damping": 1.0}  # [N·m], [N·m·s/rad] unmodelled joint friction
@@ -30,7 +29,7 @@ PHASE_CODES = {"free": 0, "approach": 1, "contact": 2, "retract": 3}  # the phas
 
 
 @dataclasses.dataclass
-class ExtensionLab:
+class ExtensionLab(experiments.StudentCode):
     """The student's extension code, and the core ImpedanceController it is compared with (None where missing)."""
 
     ImpedanceController: type | None = None
@@ -39,19 +38,7 @@ class ExtensionLab:
     VariableImpedanceController: type | None = None
     run_variable_impedance: Callable | None = None
 
-    @classmethod
-    def from_namespace(cls, namespace: dict) -> ExtensionLab:
-        return cls(**{field.name: namespace.get(field.name) for field in dataclasses.fields(cls)})
-
-    @classmethod
-    def from_modules(cls) -> ExtensionLab:
-        namespace = {}
-        for module_name in MODULES:
-            try:
-                namespace.update(vars(importlib.import_module(module_name)))
-            except ImportError:
-                continue
-        return cls.from_namespace(namespace)
+    MODULE_NAMES = MODULES
 
 
 @dataclasses.dataclass
