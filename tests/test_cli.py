@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from grader.rubric import CRITERIA, TITLES
+from grader.rubric import CRITERIA, PARTS, TITLES
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCE = ROOT / "notebooks" / "source" / "lab07"
@@ -102,7 +102,9 @@ def grade_json(run: subprocess.CompletedProcess) -> dict:
         assert 0.0 <= criterion["score"] <= criterion["max"]
         assert criterion["checks"], name
         for check in criterion["checks"]:
-            assert set(check) == CHECK_KEYS, (name, check)
+            assert set(check) - {"part"} == CHECK_KEYS, (name, check)
+            # "part": a share of this criterion graded in another notebook's cell (notebook 01's sensor checks)
+            assert PARTS.get(check.get("part"), name) == name, (name, check)
             assert isinstance(check["name"], str) and isinstance(check["message"], str) and check["message"]
             assert 0.0 <= check["score"] <= check["max"]
         assert criterion["score"] == pytest.approx(min(criterion["max"], sum(c["score"] for c in criterion["checks"])))
