@@ -75,6 +75,7 @@ class Result:
 
 # The SI unit of every figure an experiment measures ("-": a fraction), for printing them with their units.
 FIGURE_UNITS = {
+    "angle_in_contact": "rad",
     "angle_swept": "rad",
     "contact_kept": "-",
     "deflection": "m",
