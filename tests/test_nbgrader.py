@@ -9,7 +9,7 @@ students, in nbgrader's ``submitted/<student>/lab07/`` layout:
 * ``inst``: the instructor's source notebooks, handed in as they are;
 * ``blank``: the release, untouched;
 * ``tamper``: a realistic student (the solution with the bank's
-  ``torques_not_clipped`` bug typed into the release notebooks) who deleted
+  ``pose_error_sign_flipped`` bug typed into the release notebooks) who deleted
   the Jacobian autograder cell and replaced the impedance one with ``25.0``;
 * ``cheat``: the blank release with fake scores: a printed ``15.0`` and an
   ``execute_result`` of 15.0 written into the JSON of the Jacobian cell, a
@@ -91,7 +91,7 @@ def _submit(root: Path, student: str, notebooks: dict) -> Path:
 
 
 def _tamper(root: Path) -> dict:
-    patches = variants.VARIANTS["torques_not_clipped"].patches
+    patches = variants.VARIANTS["pose_error_sign_flipped"].patches  # costs most of impedance
     notebooks = course.student_notebooks(root, A, patches)
     jacobian = notebooks["02_jacobian.ipynb"]
     del jacobian.cells[_index(jacobian, "autograder_jacobian")]
