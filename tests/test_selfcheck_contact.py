@@ -264,11 +264,11 @@ def test_a_stub_raises_not_implemented(reference, capsys):
         def get_measured_force(self):
             raise NotImplementedError()
 
-    with pytest.raises(NotImplementedError):
+    with pytest.raises(NotImplementedError, match="not implemented yet"):  # one line that names the stub
         force_control.check_measured_force(Stub)
     with pytest.raises(SelfCheckFailed):  # the same exception, for code that catches self-check failures
         force_control.check_measured_force(Stub)
-    assert "not implemented yet" in capsys.readouterr().out
+    assert "FAIL" not in capsys.readouterr().out  # no list of failed checks for code not written yet
 
 
 def test_a_real_failure_is_not_reported_as_a_stub(reference):
