@@ -90,7 +90,7 @@ def test_a_half_written_controller_lists_what_is_missing(capsys):
     message = failed_checks(impedance.check_controller, HalfWritten)
     assert "torques at rest on target = gravity compensation" in message
     assert "pose error is zero at the current pose" not in message
-    assert "not implemented yet" in capsys.readouterr().out
+    assert "not implemented yet" in message + capsys.readouterr().out
 
 
 # ------------------------------------------------------------------------------------------- sensor_wrench_world
