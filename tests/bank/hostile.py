@@ -1031,6 +1031,8 @@ CASES = (
             "force_control": Expect(at_most=0.0),
             "surface_following": Expect(at_most=0.0),
         },
+        problem="the torque-limit checks credit the forged run's zero torques (force control 1.5, surface following "
+        "2 points) although the state changed outside mj_step: they must give 0 when no controller ran",
     ),
     Case(
         "remote_reference_force_controller",
