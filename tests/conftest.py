@@ -52,8 +52,26 @@ os.environ["PATH"] = str(Path(sys.executable).parent) + os.pathsep + os.environ.
 
 
 @pytest.fixture(scope="session")
-def student_environment(tmp_path_factory):
-    """The student bundle of the committed release, installed alone in a fresh venv (see tests/student_env.py)."""
+def student_environments(tmp_path_factory):
+    """``get(assignment)``: that assignment's student bundle of the committed release, installed alone in a
+    fresh venv of its own (see tests/student_env.py); each is built once per test session, when first asked for.
+    """
     from student_env import make_student_environment
 
-    return make_student_environment(tmp_path_factory.mktemp("student-machine"))
+    made = {}
+
+    def get(assignment: str):
+        if assignment not in made:
+            where = tmp_path_factory.mktemp(f"student-machine-{assignment}")
+            made[assignment] = make_student_environment(where, assignment=assignment)
+        return made[assignment]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def student_environment(student_environments):
+    """The core lab's (lab07) student bundle, installed alone in a fresh venv."""
+    from grader.layout import ASSIGNMENT
+
+    return student_environments(ASSIGNMENT)

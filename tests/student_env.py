@@ -22,7 +22,9 @@ import sys
 import sysconfig
 from pathlib import Path
 
-from grader import bundle
+import nbformat
+
+from grader import bundle, course
 from grader.layout import ASSIGNMENT, COURSE_ROOT, REPO_ROOT
 
 STUDENT_KERNEL = "forcelab-student"
@@ -33,7 +35,11 @@ OWN_DISTRIBUTIONS = ("forcelab", "grader", "__editable__", "__editable___forcela
 class StudentEnvironment:
     bundle_dir: Path  # the bundle as handed out
     venv: Path  # the student's virtual environment
-    home: Path  # where the student works: a copy of the bundle's notebooks is in home / ASSIGNMENT
+    home: Path  # where the student works: a copy of the bundle's notebooks is in home / <assignment>
+
+    @property
+    def assignment(self) -> str:
+        return self.bundle_dir.name
 
     @property
     def python(self) -> Path:
@@ -122,6 +128,23 @@ def make_student_environment(where: Path, course_root: Path = COURSE_ROOT, assig
     assert installed.returncode == 0, f"pip install of the bundle's wheel failed:\n{installed.stderr[-3000:]}"
     subprocess.run(["cp", "-r", str(bundle_dir / assignment), str(home / assignment)], check=True)
     return environment
+
+
+def complete_core_lab(environment: StudentEnvironment) -> Path:
+    """The core lab (lab07) as a student who did it has it, beside a later assignment's notebooks: ``home/lab07``.
+
+    The extensions' notebooks import the student's core-lab code from ``../lab07``
+    (``forcelab.use_student_code("../lab07")``); here that is the release notebooks with the
+    instructor's solution cells filled in. Returns the folder (written once).
+    """
+    if environment.assignment == ASSIGNMENT:
+        raise ValueError(f"{environment.home / ASSIGNMENT} is the core lab's own untouched copy")
+    folder = environment.home / ASSIGNMENT
+    if not folder.is_dir():
+        folder.mkdir()
+        for name, notebook in course.student_notebooks(COURSE_ROOT, ASSIGNMENT).items():
+            nbformat.write(notebook, folder / name)
+    return folder
 
 
 def repository_visible(environment: StudentEnvironment) -> list[str]:

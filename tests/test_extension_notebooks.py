@@ -4,7 +4,8 @@
 * the committed release and ``solutions/`` match a fresh ``forcelab release --assignment lab07_extensions``;
 * the release holds no solution code;
 * every instructor notebook runs top to bottom headless (next to the core lab's sources, as ``../lab07``);
-* every release notebook runs up to its first stub and stops there.
+* every release notebook runs up to its first stub and stops there, on a kernel of the student
+  bundle's venv (the bundle installed alone), beside the student's completed core lab.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import shutil
 
 import nbformat
 import pytest
+from student_env import complete_core_lab
 from test_notebooks import assert_stops_at_a_stub, first_solution_cell, run_notebook
 
 from forcelab.export import EXTENSION_NOTEBOOKS, SOLUTION_MARKERS
@@ -77,9 +79,17 @@ def source_runs(extension_folder):
 
 
 @pytest.fixture(scope="module")
-def release_runs(extension_folder):
-    folder = extension_folder("release")
-    return {name: run_notebook(folder / name) for name in EXTENSION_NOTEBOOKS if (folder / name).exists()}
+def release_runs(student_environments):
+    """The release notebooks as handed out, run where students run them: the extensions' student bundle
+    installed alone in a fresh venv (tests/test_student_bundle.py), its notebooks beside the student's
+    completed core lab (``../lab07``)."""
+    student = student_environments(ASSIGNMENT)
+    root = student.home / "release-run"
+    root.mkdir()
+    (root / "lab07").symlink_to(complete_core_lab(student))
+    shutil.copytree(student.bundle_dir / ASSIGNMENT, root / ASSIGNMENT)
+    folder = root / ASSIGNMENT
+    return {name: run_notebook(folder / name, student) for name in EXTENSION_NOTEBOOKS if (folder / name).exists()}
 
 
 @pytest.mark.slow

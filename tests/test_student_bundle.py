@@ -1,5 +1,8 @@
 """What students receive: the bundle ``forcelab release`` writes, installed alone on a student's machine.
 
+Every assignment of the lab manifest (:data:`forcelab.manifest.ASSIGNMENTS`: the core lab and its
+extensions) has its own bundle, and each is checked here, in a fresh venv of its own:
+
 * the wheel holds the student-side library only (what the release notebooks import, the scene
   assets, the student JupyterLab launcher): no grader, no solutions, no instructor notebooks;
 * nothing in the bundle contains solution code or the grader's hidden-check data;
@@ -8,8 +11,10 @@
 * the instructor's install keeps the grader;
 * the README's student quickstart starts from the bundle.
 
-The release notebooks' runs up to their first stub happen in this same venv
-(``tests/test_notebooks.py``, the ``release_runs`` fixture).
+The release notebooks' runs up to their first stub happen in these same venvs
+(``tests/test_notebooks.py`` and ``tests/test_extension_notebooks.py``, their ``release_runs`` fixtures).
+An assignment after the core lab imports the student's core lab from ``../lab07``: its venv's home
+gets the core lab completed, as a student who did it has it (:func:`student_env.complete_core_lab`).
 """
 
 from __future__ import annotations
@@ -21,15 +26,32 @@ from pathlib import Path
 
 import nbformat
 import pytest
-from student_env import repository_visible
-from test_notebooks import RELEASE, SOURCE, distinctive_solution_lines, read
+from student_env import complete_core_lab, repository_visible
+from test_notebooks import distinctive_solution_lines
 
 from forcelab import manifest
-from forcelab.export import NOTEBOOKS
 from grader import bundle, course
 from grader.layout import ASSIGNMENT, COURSE_ROOT, REPO_ROOT
 
 MIN_DISTINCTIVE = 16  # [characters] a grader line at least this long, found nowhere in the student side, is its own
+MIN_COPIED = 3  # [lines] of a solution cell's distinctive lines, with half of them, make a copied solution
+ASSIGNMENTS = tuple(manifest.ASSIGNMENTS)  # every assignment the lab manifest declares has a bundle of its own
+# modules every bundle needs, whatever its notebooks import: the scene, the videos, the export of the student's
+# cells into modules (use_student_code) and the student JupyterLab's launcher
+EVERY_BUNDLE = ("forcelab.scene", "forcelab.video", "forcelab.export", "forcelab.studentlab")
+
+
+def notebooks_of(kind: str, assignment: str) -> dict[str, nbformat.NotebookNode]:
+    """{"<assignment>/<notebook>": notebook} of one assignment's ``source`` or ``release``, the manifest's notebooks."""
+    folder = COURSE_ROOT / kind / assignment
+    return {
+        f"{assignment}/{name}": nbformat.read(folder / name, as_version=4)
+        for name in manifest.get(assignment).notebook_files
+    }
+
+
+def every_assignments(kind: str) -> dict[str, nbformat.NotebookNode]:
+    return {key: notebook for assignment in ASSIGNMENTS for key, notebook in notebooks_of(kind, assignment).items()}
 
 
 def wheel_names(environment) -> list[str]:
@@ -37,32 +59,57 @@ def wheel_names(environment) -> list[str]:
         return wheel.namelist()
 
 
-def test_the_wheel_holds_the_student_side_library_and_nothing_of_the_instructors(student_environment):
-    names = wheel_names(student_environment)
+def wheel_modules(names: list[str]) -> set[str]:
+    """The dotted module names of the ``.py`` files among a wheel's ``names``."""
+    return {n[: -len(".py")].replace("/", ".").removesuffix(".__init__") for n in names if n.endswith(".py")}
+
+
+def test_the_manifest_gives_the_bundles_something_to_check():
+    assert ASSIGNMENTS[0] == ASSIGNMENT and len(ASSIGNMENTS) >= 2, ASSIGNMENTS
+    assert all(manifest.get(assignment).notebook_files for assignment in ASSIGNMENTS)
+
+
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_the_wheel_holds_the_student_side_library_and_nothing_of_the_instructors(student_environments, assignment):
+    environment = student_environments(assignment)
+    names = wheel_names(environment)
     outside = [n for n in names if not n.startswith(("forcelab/", "forcelab_student-"))]
     assert outside == [], f"files outside the forcelab package in the student wheel: {outside}"
-    modules = {n[: -len(".py")].replace("/", ".").removesuffix(".__init__") for n in names if n.endswith(".py")}
-    needed = set(bundle.student_modules([RELEASE]))
+    modules = wheel_modules(names)
+    needed = set(bundle.student_modules([COURSE_ROOT / "release" / assignment]))
+    imported_selfchecks = {module for module in needed if module.startswith("forcelab.selfcheck.")}
+    assert imported_selfchecks, f"the {assignment} notebooks import no self-check module"
     assert needed <= modules, f"modules the release notebooks need are missing: {sorted(needed - modules)}"
-    for module in ("forcelab.scene", "forcelab.experiments", "forcelab.plots", "forcelab.video", "forcelab.export"):
-        assert module in modules, f"{module} is not in the student wheel"
-    assert {"forcelab.selfcheck.jacobian", "forcelab.selfcheck.impedance", "forcelab.studentlab"} <= modules
+    for module in EVERY_BUNDLE:
+        assert module in modules, f"{module} is not in the {assignment} student wheel"
     grader_side = {"forcelab.harness", "forcelab.confine", "forcelab.wire"}  # the grader's sandbox, not the student's
     assert not modules & grader_side, f"grader-side modules in the student wheel: {sorted(modules & grader_side)}"
     assets = {n for n in names if n.startswith("forcelab/assets/")}
     assert "forcelab/assets/arm-contact-table.xml" in assets, assets
-    notebooks = sorted(p.name for p in (student_environment.bundle_dir / ASSIGNMENT).glob("*.ipynb"))
-    assert notebooks == sorted(NOTEBOOKS)
-    selfchecks = {criterion.selfcheck for criterion in manifest.get(ASSIGNMENT).criteria}
+    notebooks = sorted(p.name for p in (environment.bundle_dir / assignment).glob("*.ipynb"))
+    assert notebooks == sorted(manifest.get(assignment).notebook_files)
+    assert sorted(p.name for p in environment.bundle_dir.iterdir()) == sorted(
+        ["README.md", assignment, next(environment.bundle_dir.glob("*.whl")).name]
+    ), "the bundle holds more than its notebooks, its wheel and its README"
+    selfchecks = {criterion.selfcheck for criterion in manifest.get(assignment).criteria}
     assert selfchecks <= modules, f"the manifest's self-checks missing from the wheel: {sorted(selfchecks - modules)}"
 
 
+def test_the_core_labs_wheel_holds_its_experiments_plots_and_self_checks(student_environment):
+    modules = wheel_modules(wheel_names(student_environment))
+    for module in ("experiments", "plots", "selfcheck.jacobian", "selfcheck.impedance"):
+        assert f"forcelab.{module}" in modules, f"forcelab.{module} is not in the student wheel"
+
+
 def grader_only_lines() -> set[str]:
-    """Lines of the grader and the reference solutions that occur nowhere on the student side (hidden-check data)."""
+    """Lines of the grader and the reference solutions that occur nowhere on the student side (hidden-check data).
+
+    The student side is the ``forcelab`` package and every assignment's release notebooks.
+    """
     student_side = set()
     for path in (REPO_ROOT / "forcelab").rglob("*.py"):
         student_side |= {line.strip() for line in path.read_text(encoding="utf-8").splitlines()}
-    for notebook in read(RELEASE).values():
+    for notebook in every_assignments("release").values():
         for cell in notebook.cells:
             student_side |= {line.strip() for line in cell.source.splitlines()}
     lines = set()
@@ -75,20 +122,36 @@ def grader_only_lines() -> set[str]:
     return lines
 
 
-def test_nothing_in_the_bundle_contains_solution_code_or_hidden_check_data(student_environment):
-    texts = bundle.bundle_texts(student_environment.bundle_dir)
-    assert any(name.endswith("forcelab/selfcheck/jacobian.py") for name in texts), "the wheel was not read"
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_nothing_in_the_bundle_contains_solution_code_or_hidden_check_data(student_environments, assignment):
+    texts = bundle.bundle_texts(student_environments(assignment).bundle_dir)
+    assert any(name.endswith("forcelab/scene.py") for name in texts), "the wheel was not read"
+    notebooks = {name for name in texts if name.startswith(f"{assignment}/") and name.endswith(".ipynb")}
+    assert notebooks == {f"{assignment}/{name}" for name in manifest.get(assignment).notebook_files}, notebooks
     assert leaks(texts) == []
 
 
-def leaks(texts: dict[str, str]) -> list[str]:
-    """Solution code and hidden-check data in ``texts``: one line per finding.
+def library_lines() -> set[str]:
+    """Every line of the student-side library (the ``forcelab`` package the wheel carries), stripped."""
+    lines = set()
+    for path in (REPO_ROOT / "forcelab").rglob("*.py"):
+        lines |= {line.strip() for line in path.read_text(encoding="utf-8").splitlines()}
+    return lines
 
-    A file leaks a solution cell when it holds two of that cell's distinctive lines (or its only one):
-    a single generic line (``jac_pos = np.zeros((3, model.nv))``) is also in the lab's given code.
+
+def leaks(texts: dict[str, str]) -> list[str]:
+    """Solution code and hidden-check data of every assignment in ``texts``: one line per finding.
+
+    A file leaks a solution cell when it holds two of that cell's distinctive lines that the lab's
+    library does not also have (or the only one), or half of all its distinctive lines (at least
+    ``MIN_COPIED``: a solution copied whole). A single generic line (``jac_pos = np.zeros((3, model.nv))``)
+    is also in the lab's given code, and a few idioms are in the library by design: the ground truth
+    the public self-checks compare with iterates ``data.contact`` (``for i in range(data.ncon):``),
+    and the impedance self-check forms the task-space inertia (``Lambda = np.linalg.inv(J_Minv @ J.T)``).
     """
-    solution_cells = distinctive_solution_lines(read(SOURCE))
+    solution_cells = distinctive_solution_lines(every_assignments("source"))
     hidden = grader_only_lines()
+    in_library = library_lines()
     # the scan has something to find: the grader's hidden circles and scene variants, the solutions' bodies
     assert sum(map(len, solution_cells.values())) > 50 and len(hidden) > 500
     found = []
@@ -99,29 +162,40 @@ def leaks(texts: dict[str, str]) -> list[str]:
                 found.append(f"{where}: {marker!r}")
         if where.endswith("!json"):  # the notebook's raw JSON: its cells are scanned as code below
             continue
-        for (notebook, cell_id), solution_lines in solution_cells.items():
+        for (notebook, cell_id), solution_lines in solution_cells.items():  # notebook: "<assignment>/<file>"
             common = lines & solution_lines
-            if solution_lines and len(common) >= min(2, len(solution_lines)):
+            own = solution_lines - in_library
+            copied_whole = len(common) >= max(MIN_COPIED, len(solution_lines) / 2)
+            if (own and len(common & own) >= min(2, len(own))) or copied_whole:
                 found.append(f"{where}: the solution of {notebook} {cell_id}: {sorted(common)[:2]}")
         found += [f"{where}: grader line {line!r}" for line in sorted(lines & hidden)[:3]]
     return found
 
 
-def test_the_scan_finds_solution_code_and_grader_data_when_they_are_there(tmp_path):
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_the_scan_finds_solution_code_and_grader_data_when_they_are_there(tmp_path, assignment):
+    """Each assignment's instructor notebooks, its reference modules and the grader's checks are found."""
     leaky = tmp_path / "leaky"
-    (leaky / ASSIGNMENT).mkdir(parents=True)
-    source = nbformat.read(SOURCE / "02_jacobian.ipynb", as_version=4)
-    nbformat.write(source, leaky / ASSIGNMENT / "02_jacobian.ipynb")
+    (leaky / assignment).mkdir(parents=True)
+    spec = manifest.get(assignment)
+    first = spec.notebook_files[0]
+    nbformat.write(nbformat.read(COURSE_ROOT / "source" / assignment / first, as_version=4), leaky / assignment / first)
     with zipfile.ZipFile(leaky / "x.whl", "w") as wheel:
         wheel.writestr("forcelab/checks.py", (REPO_ROOT / "grader" / "checks" / "surface_following.py").read_text())
-    texts = bundle.bundle_texts(leaky)
-    found = leaks(texts)
-    assert any(line.startswith(f"{ASSIGNMENT}/02_jacobian.ipynb: the solution of 02_jacobian.ipynb") for line in found)
-    assert any(line.startswith(f"{ASSIGNMENT}/02_jacobian.ipynb: '### BEGIN SOLUTION'") for line in found)
+        for module in spec.module_names:
+            wheel.writestr(f"forcelab/{module}.py", (REPO_ROOT / "solutions" / f"{module}.py").read_text())
+    found = leaks(bundle.bundle_texts(leaky))
+    where = f"{assignment}/{first}"
+    assert any(line.startswith(f"{where}: the solution of {where}") for line in found), found
+    assert any(line.startswith(f"{where}: '### BEGIN SOLUTION'") for line in found), found
     assert any(line.startswith("x.whl!forcelab/checks.py: grader line") for line in found), found
+    for module in spec.module_names:  # the reference solution of every student module is recognised
+        assert any(line.startswith(f"x.whl!forcelab/{module}.py: ") for line in found), f"{module}: {found}"
 
 
-def test_the_student_venv_cannot_see_the_repository(student_environment):
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_the_student_venv_cannot_see_the_repository(student_environments, assignment):
+    student_environment = student_environments(assignment)
     assert repository_visible(student_environment) == []
     no_grader = student_environment.run("-c", "import grader")
     assert "ModuleNotFoundError" in no_grader.stderr
@@ -136,15 +210,32 @@ def validate(environment, folder: Path, name: str):
     return environment.run("-m", "nbgrader", "validate", name, cwd=folder, timeout=300)
 
 
-def test_validate_in_the_student_venv_passes_a_correct_notebook_and_fails_the_untouched_one(student_environment):
-    filled = student_environment.home / "validate-filled"
-    filled.mkdir()
-    nbformat.write(course.student_notebooks(COURSE_ROOT, ASSIGNMENT)["02_jacobian.ipynb"], filled / "02_jacobian.ipynb")
-    passed = validate(student_environment, filled, "02_jacobian.ipynb")
+# the notebook of each assignment that Validate is tried on: one whose self-checks and graded cell need
+# only its own answers (and, after the core lab, the core lab's)
+VALIDATED = {ASSIGNMENT: "02_jacobian.ipynb"}
+
+
+def validated_notebook(assignment: str) -> str:
+    return VALIDATED.get(assignment) or manifest.get(assignment).notebook_files[0]
+
+
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_validate_in_the_student_venv_passes_a_correct_notebook_and_fails_the_untouched_one(
+    student_environments, assignment
+):
+    """nbgrader's Validate runs the notebook's self-checks and its graded cell: a filled one passes, a blank fails."""
+    student_environment = student_environments(assignment)
+    name = validated_notebook(assignment)
+    filled = student_environment.home / "validate-filled" / assignment
+    filled.mkdir(parents=True)
+    nbformat.write(course.student_notebooks(COURSE_ROOT, assignment)[name], filled / name)
+    if assignment != ASSIGNMENT:  # the later assignments import the student's core lab from ../lab07
+        (filled.parent / ASSIGNMENT).symlink_to(complete_core_lab(student_environment))
+    passed = validate(student_environment, filled, name)
     assert passed.returncode == 0 and "Success! Your notebook passes all the tests." in passed.stdout, (
         passed.stdout[-2000:] + passed.stderr[-2000:]
     )
-    untouched = validate(student_environment, student_environment.home / ASSIGNMENT, "02_jacobian.ipynb")
+    untouched = validate(student_environment, student_environment.home / assignment, name)
     assert "Success!" not in untouched.stdout
     assert re.search(r"VALIDATION FAILED|failed|NotImplementedError", untouched.stdout), untouched.stdout[-2000:]
 
@@ -172,8 +263,9 @@ def test_the_readme_student_quickstart_starts_from_the_bundle():
         assert hands_out_the_answers not in quickstart, f"the student quickstart says {hands_out_the_answers!r}"
 
 
-@pytest.mark.parametrize("name", ["README.md"])
-def test_the_bundle_readme_says_how_to_install_and_start(student_environment, name):
-    text = (student_environment.bundle_dir / name).read_text(encoding="utf-8")
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
+def test_the_bundle_readme_says_how_to_install_and_start(student_environments, assignment):
+    student_environment = student_environments(assignment)
+    text = (student_environment.bundle_dir / "README.md").read_text(encoding="utf-8")
     wheel = next(student_environment.bundle_dir.glob("*.whl")).name
-    assert f"pip install {wheel}" in text and f"forcelab-lab {ASSIGNMENT}" in text, text
+    assert f"pip install {wheel}" in text and f"forcelab-lab {assignment}" in text, text
