@@ -3,10 +3,14 @@
     forcelab-lab [FOLDER] [JUPYTER LAB OPTIONS ...]
 
 starts JupyterLab on FOLDER (default: here) with nbgrader's **Validate**
-button, and without the instructor's tools (Formgrader, Create Assignment).
+button, and without the instructor's tools (Formgrader, Create Assignment,
+the Course List of Formgraders).
 The notebooks open clean: their kernel metadata is made this Python's
-first, so that JupyterLab does not mark an untouched notebook unsaved.
-The Assignment List and Course List are shown only where the course's
+first, so that JupyterLab does not mark an untouched notebook unsaved; the
+server gives every notebook it opens that metadata too
+(:class:`CleanOpeningContentsManager`), so that notebooks that arrive later
+(fetched through the Assignment List) open clean as well.
+The Assignment List is shown only where the course's
 exchange folder exists (nbgrader's ``Exchange.root``, read from the
 ``nbgrader_config.py`` files nbgrader itself reads); elsewhere they are
 hidden, instead of opening on "exchange directory does not exist" errors.
@@ -27,8 +31,10 @@ from pathlib import Path
 
 NBGRADER_LAB = "@jupyter/nbgrader"
 NBGRADER_SERVER = "nbgrader.server_extensions"
-INSTRUCTOR_TOOLS = ("formgrader", "create-assignment")  # lab plugins of nbgrader a student never needs
-EXCHANGE_TOOLS = ("assignment-list", "course-list")  # they need an exchange folder
+# lab plugins of nbgrader a student never needs: the Course List is the instructor's list of the Formgraders
+# they can open ("Error fetching courses!" where there is none)
+INSTRUCTOR_TOOLS = ("formgrader", "create-assignment", "course-list")
+EXCHANGE_TOOLS = ("assignment-list",)  # it needs an exchange folder
 SERVER_EXTENSIONS = {  # nbgrader's server extensions, by the lab plugin that uses them
     "formgrader": "formgrader",
     "assignment-list": "assignment_list",
@@ -85,20 +91,52 @@ def open_clean(folder: Path) -> list[Path]:
     metadata is changed, as JupyterLab's own save would.
     """
     import nbformat
-    from ipykernel.ipkernel import IPythonKernel
 
-    language_info = json.loads(json.dumps(IPythonKernel.language_info))
+    wanted = language_info()
     changed = []
     for path in sorted(Path(folder).glob("*.ipynb")):
         try:
             notebook = nbformat.read(path, as_version=4)
         except Exception:  # noqa: BLE001 - JupyterLab shows an unreadable notebook's own error
             continue
-        if notebook.metadata.get("language_info") != language_info:
-            notebook.metadata["language_info"] = language_info
+        if notebook.metadata.get("language_info") != wanted:
+            notebook.metadata["language_info"] = wanted
             nbformat.write(notebook, path)
             changed.append(path)
     return changed
+
+
+def language_info() -> dict:
+    """The ``language_info`` this Python's kernel reports (what JupyterLab writes into a notebook it runs)."""
+    from ipykernel.ipkernel import IPythonKernel
+
+    return json.loads(json.dumps(IPythonKernel.language_info))
+
+
+CONTENTS_MANAGER = "forcelab.studentlab.CleanOpeningContentsManager"
+
+
+def __getattr__(name: str):
+    """``CleanOpeningContentsManager``, made on first use (importing this launcher loads no Jupyter server)."""
+    if name != "CleanOpeningContentsManager":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from jupyter_server.services.contents.largefilemanager import AsyncLargeFileManager
+
+    class CleanOpeningContentsManager(AsyncLargeFileManager):
+        """Jupyter server's own contents manager, but a notebook it opens carries this Python's ``language_info``.
+
+        Only the model sent to the browser changes (the file is written when the student saves),
+        so a notebook fetched through the Assignment List opens without the unsaved marker.
+        """
+
+        async def get(self, path, content=True, type=None, format=None, **options):  # noqa: A002 - the API's names
+            model = await super().get(path, content=content, type=type, format=format, **options)
+            if content and model.get("type") == "notebook" and isinstance(model.get("content"), dict):
+                model["content"]["metadata"]["language_info"] = language_info()
+            return model
+
+    globals()[name] = CleanOpeningContentsManager
+    return CleanOpeningContentsManager
 
 
 def write_config(folder: Path, destination: Path | None = None) -> Path:
@@ -112,7 +150,7 @@ def write_config(folder: Path, destination: Path | None = None) -> Path:
     (destination / "labconfig" / "page_config.json").write_text(json.dumps(page_config, indent=1), encoding="utf-8")
     server = {f"{NBGRADER_SERVER}.{module}": plugin not in hidden for plugin, module in SERVER_EXTENSIONS.items()}
     server[f"{NBGRADER_SERVER}.validate_assignment"] = True
-    server_config = {"ServerApp": {"jpserver_extensions": server}}
+    server_config = {"ServerApp": {"jpserver_extensions": server, "contents_manager_class": CONTENTS_MANAGER}}
     (destination / "jupyter_server_config.json").write_text(json.dumps(server_config, indent=1), encoding="utf-8")
     return destination
 

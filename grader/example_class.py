@@ -2,8 +2,10 @@
 
 * :func:`student_notebooks`: what a student hands in: the release notebooks with
   the instructor's solution cells filled in, with a mistake patched in;
-* :func:`make_example_class`: a fresh course whose students submitted through
-  nbgrader's exchange (release, fetch, submit, collect);
+* :func:`release_through_exchange`: a fresh course whose instructor released an
+  assignment into its own nbgrader exchange;
+* :func:`make_example_class`: such a course whose students submitted through
+  the exchange (fetch, submit, collect);
 * :func:`build`: the main job's class of eight students, each with a realistic
   mistake (or none): :data:`grader.examples.MISTAKES` written into the release
   notebooks, as a student would have typed it; their analysis answers are the
@@ -77,13 +79,17 @@ def student_notebooks(
 # -- the example class ---------------------------------------------------------
 
 
-def make_example_class(
-    destination: Path, students: dict[str, dict], assignment: str = ASSIGNMENT, log: Callable[[str], None] = print
-) -> Path:
-    """A fresh course at ``destination`` whose ``students`` submitted through nbgrader's exchange.
+EXCHANGE = "exchange"  # the example course's nbgrader exchange folder, inside the course root
 
-    ``students``: {student id: {"patches": [...], "answers": {...} | None, "blank": bool,
-    "corrupt": [notebook names to truncate]}}.
+
+def release_through_exchange(
+    destination: Path, assignment: str = ASSIGNMENT, log: Callable[[str], None] = print
+) -> Path:
+    """A fresh course at ``destination`` whose instructor released ``assignment`` into its own nbgrader exchange.
+
+    The course's ``nbgrader_config.py`` is the repository's with ``Exchange.root`` set to
+    ``destination / EXCHANGE``; the release is ``nbgrader generate_assignment`` then
+    ``nbgrader release_assignment``, as an instructor runs them. Returns the course root.
     """
     destination = Path(destination).resolve()
     if destination.exists():
@@ -91,7 +97,7 @@ def make_example_class(
     (destination / "source").mkdir(parents=True)
     shutil.copytree(COURSE_ROOT / "source" / assignment, destination / "source" / assignment)
     config = (COURSE_ROOT / CONFIG_FILE).read_text(encoding="utf-8")
-    exchange = destination / "exchange"
+    exchange = destination / EXCHANGE
     exchange.mkdir()
     config += (
         f"\n# the example class's exchange folder (nbgrader release/fetch/submit/collect)\n"
@@ -101,6 +107,18 @@ def make_example_class(
     log(f"course {destination}: generating the release with nbgrader")
     nbgrader(destination, "generate_assignment", assignment, "--force")
     nbgrader(destination, "release_assignment", assignment, "--force")
+    return destination
+
+
+def make_example_class(
+    destination: Path, students: dict[str, dict], assignment: str = ASSIGNMENT, log: Callable[[str], None] = print
+) -> Path:
+    """A fresh course at ``destination`` whose ``students`` submitted through nbgrader's exchange.
+
+    ``students``: {student id: {"patches": [...], "answers": {...} | None, "blank": bool,
+    "corrupt": [notebook names to truncate]}}.
+    """
+    destination = release_through_exchange(destination, assignment, log)
     homes = destination / "student_homes"
     for student, plan in students.items():
         home = homes / student

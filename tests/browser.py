@@ -33,6 +33,7 @@ CHROMIUM_FLAGS = [
 ]
 SERVER_START_SECONDS = 90.0  # [s] JupyterLab's start on a loaded 2-core machine (about 10 s alone)
 UI_SECONDS = 180.0  # [s] for one UI step (a page, a dialog) to appear, on a loaded 2-core machine
+KERNEL_IDLE = "| Idle"  # the status bar's kernel item once the kernel has started: "Python 3 (ipykernel) | Idle"
 RUN_SECONDS = 300.0  # [s] for Run All of one notebook, or a Validate
 
 
@@ -118,6 +119,8 @@ def open_notebook(page, server: LabServer, notebook: str, workspace: str):
     panel = page.locator(".jp-NotebookPanel:visible")
     panel.locator(".jp-Cell").first.wait_for(timeout=UI_SECONDS * 1000)
     page.locator(".jp-Notebook-ExecutionIndicator[data-status='idle']").first.wait_for(timeout=UI_SECONDS * 1000)
+    # the toolbar's indicator reads idle before any kernel is there: the status bar says when the kernel is
+    page.locator(".jp-StatusBar-Widget", has_text=KERNEL_IDLE).first.wait_for(timeout=UI_SECONDS * 1000)
     return panel
 
 

@@ -7,6 +7,8 @@ where no chromium is installed.
 
 from __future__ import annotations
 
+import dataclasses
+import getpass
 import os
 import shutil
 import sys
@@ -30,6 +32,7 @@ from browser import (
 from forcelab.export import NOTEBOOKS
 from forcelab.messages import SAVE_FIRST
 from grader import course
+from grader.example_class import EXCHANGE, release_through_exchange
 from grader.layout import ASSIGNMENT, COURSE_ROOT
 
 playwright_api = pytest.importorskip(
@@ -239,3 +242,103 @@ def test_feedback_read_offline_shows_typeset_math(example_course, browser):
         assert block.bounding_box()["height"] > 10, "the displayed formula is not laid out"
     finally:
         offline.close()
+
+
+# -- the student's JupyterLab on a course with an nbgrader exchange -------------------------------------------
+
+STUDENT_NBGRADER_CONFIG = """\
+# what a course gives its students: where its nbgrader exchange is
+c = get_config()  # noqa: F821
+c.Exchange.root = {exchange!r}
+"""
+
+
+@pytest.fixture(scope="session")
+def exchange_course(tmp_path_factory):
+    """A course whose instructor released the lab into its own nbgrader exchange (nbgrader release_assignment)."""
+    return release_through_exchange(tmp_path_factory.mktemp("exchange") / "course", ASSIGNMENT, log=lambda _: None)
+
+
+@pytest.fixture(scope="session")
+def course_student_lab(student_environment, exchange_course, browser):
+    """The student JupyterLab of the bundle (``forcelab-lab``) for a student of that course.
+
+    The student's own account (a home of its own) has the course's exchange in its Jupyter
+    config (``~/.jupyter/nbgrader_config.py``) and an empty working folder.
+    """
+    student = dataclasses.replace(student_environment, home=student_environment.home.parent / "course-student")
+    (student.home / ".jupyter").mkdir(parents=True)
+    exchange = exchange_course / EXCHANGE
+    (student.home / ".jupyter" / "nbgrader_config.py").write_text(
+        STUDENT_NBGRADER_CONFIG.format(exchange=str(exchange))
+    )
+    work = student.home / "work"
+    work.mkdir()
+    server = LabServer(
+        [str(student.venv / "bin" / "forcelab-lab"), str(work)],
+        cwd=work,
+        env=student.environment(),
+        log=student.home / "student-lab.log",
+    )
+    server.folder = work
+    yield server
+    server.stop()
+
+
+def no_error_shown(page) -> None:
+    body = page.locator("body").inner_text()
+    for error in ("Error fetching courses", "exchange directory", "Traceback", "Invalid Submission"):
+        assert error not in body, f"the student lab shows {error!r}"
+    assert page.locator(".jp-Dialog").count() == 0, page.locator(".jp-Dialog").all_inner_texts()
+
+
+def test_the_assignment_list_fetches_and_submits_the_lab_through_the_courses_exchange(
+    course_student_lab, exchange_course, page
+):
+    """The instructor released the lab; the student's Assignment List lists it, fetches it and submits it."""
+    page.goto(course_student_lab.page_url("/lab/workspaces/assignments?reset"))
+    page.locator(".lm-MenuBar-item", has_text="Nbgrader").first.click(timeout=UI_SECONDS * 1000)
+    items = page.locator(".lm-Menu-item:visible .lm-Menu-itemLabel").all_inner_texts()
+    assert "Assignment List" in items, f"the student's Nbgrader menu has no Assignment List: {items}"
+    for tool in ("Formgrader", "Create Assignment", "Course List"):
+        assert tool not in items, f"the student's Nbgrader menu has the instructor's {tool}: {items}"
+    page.locator(".lm-Menu-item", has_text="Assignment List").first.click()
+
+    released = page.locator("#released_assignments_list .list_item", has_text=ASSIGNMENT)
+    released.first.wait_for(timeout=UI_SECONDS * 1000)
+    screenshot(page, "student-lab-assignment-list-released")
+    no_error_shown(page)
+    released.locator("button", has_text="Fetch").first.click()
+
+    fetched = page.locator("#fetched_assignments_list .list_item", has_text=ASSIGNMENT)
+    fetched.first.wait_for(timeout=UI_SECONDS * 1000)
+    screenshot(page, "student-lab-assignment-list-fetched")
+    no_error_shown(page)
+    work = course_student_lab.folder / ASSIGNMENT
+    assert sorted(p.name for p in work.glob("*.ipynb")) == sorted(NOTEBOOKS), "the fetch did not bring the notebooks"
+
+    fetched.locator("button", has_text="Submit").first.click()
+    submitted = page.locator("#submitted_assignments_list .list_item", has_text=ASSIGNMENT)
+    submitted.first.wait_for(timeout=UI_SECONDS * 1000)
+    screenshot(page, "student-lab-assignment-list-submitted")
+    no_error_shown(page)
+
+    course.nbgrader(exchange_course, "collect", ASSIGNMENT)  # the instructor collects it
+    collected = exchange_course / "submitted" / getpass.getuser() / ASSIGNMENT
+    assert sorted(p.name for p in collected.glob("*.ipynb")) == sorted(NOTEBOOKS), f"nothing collected: {collected}"
+    log = course_student_lab.log_text()
+    for error in ("ExchangeError", "Traceback", "No nbgrader_config.py file found", "formgrader"):
+        assert error not in log, f"the student lab's server log has {error!r}:\n{log[-3000:]}"
+
+
+def test_a_fetched_notebook_opens_clean_with_validate(course_student_lab, page):
+    """A notebook fetched through the Assignment List opens like a bundle's: no unsaved marker, a Validate button."""
+    notebook = f"{ASSIGNMENT}/02_jacobian.ipynb"
+    if not (course_student_lab.folder / notebook).is_file():
+        pytest.skip("the lab was not fetched (see the Assignment List test above)")
+    panel = open_notebook(page, course_student_lab, notebook, "fetched-02")
+    page.wait_for_timeout(1500)  # the kernel's metadata arrives after the idle status
+    screenshot(page, "student-lab-fetched-02-opened")
+    assert panel.locator(".jp-Toolbar .validate-button").count() == 1, "no Validate button in the notebook toolbar"
+    tabs = page.locator(".lm-DockPanel-tabBar .lm-TabBar-tab")
+    assert "jp-mod-dirty" not in (tabs.first.get_attribute("class") or ""), f"{notebook} opens marked unsaved"

@@ -6,11 +6,13 @@ a course exchange, and that notebooks are made to open clean.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import shutil
 
 import nbformat
 from ipykernel.ipkernel import IPythonKernel
+from traitlets.utils.importstring import import_item
 
 from forcelab import studentlab
 from grader.layout import ASSIGNMENT, COURSE_ROOT
@@ -42,11 +44,13 @@ def test_with_the_courses_exchange_the_assignment_list_stays_and_the_instructor_
     (folder / "nbgrader_config.py").write_text(f"c = get_config()\nc.Exchange.root = {str(exchange)!r}\n")
     monkeypatch.setenv("JUPYTER_CONFIG_DIR", str(tmp_path / "home-jupyter"))
     page, server = settings(studentlab.write_config(folder, tmp_path / "config"))
-    assert page.get("@jupyter/nbgrader:formgrader") and page.get("@jupyter/nbgrader:create-assignment")
-    for plugin in ("assignment-list", "course-list", "menu"):
+    for plugin in ("formgrader", "create-assignment", "course-list"):  # the Course List lists Formgraders
+        assert page.get(f"@jupyter/nbgrader:{plugin}") is True, plugin
+    for plugin in ("assignment-list", "menu"):
         assert f"@jupyter/nbgrader:{plugin}" not in page, plugin
     assert server["nbgrader.server_extensions.assignment_list"] is True
     assert server["nbgrader.server_extensions.formgrader"] is False
+    assert server["nbgrader.server_extensions.course_list"] is False
 
 
 def test_notebooks_get_this_pythons_language_info_so_they_open_clean(tmp_path):
@@ -57,3 +61,16 @@ def test_notebooks_get_this_pythons_language_info_so_they_open_clean(tmp_path):
         notebook = nbformat.read(path, as_version=4)
         assert notebook.metadata["language_info"] == IPythonKernel.language_info
     assert studentlab.open_clean(tmp_path / ASSIGNMENT) == []  # the second start changes nothing
+
+
+def test_the_student_server_opens_every_notebook_with_this_pythons_language_info(tmp_path):
+    """Notebooks that arrive after the start (fetched through the Assignment List) open clean too."""
+    shutil.copy(COURSE_ROOT / "release" / ASSIGNMENT / "02_jacobian.ipynb", tmp_path / "02_jacobian.ipynb")
+    server = json.loads(
+        (studentlab.write_config(tmp_path, tmp_path / "config") / "jupyter_server_config.json").read_text()
+    )
+    manager_class = import_item(server["ServerApp"]["contents_manager_class"])
+    model = asyncio.run(manager_class(root_dir=str(tmp_path)).get("02_jacobian.ipynb"))
+    assert model["content"]["metadata"]["language_info"] == IPythonKernel.language_info
+    on_disk = nbformat.read(tmp_path / "02_jacobian.ipynb", as_version=4).metadata["language_info"]
+    assert on_disk != IPythonKernel.language_info, "the release already carries it: this test shows nothing"
