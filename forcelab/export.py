@@ -174,9 +174,14 @@ def use_student_code(notebook_dir: str | Path = ".", quiet: bool = False) -> dic
 
     Call it at the top of a notebook that uses code from earlier notebooks.
     Save the earlier notebooks first: what is on disk is what is imported,
-    and what the grader grades.
+    and what the grader grades. A folder that holds none of the lab's notebooks
+    raises :class:`forcelab.messages.LabFolderMissing` (one line: where to put it).
     """
     notebook_dir = Path(notebook_dir).resolve()
+    if not any((notebook_dir / name).is_file() for name in manifest.all_notebook_files()):
+        from forcelab.messages import lab_folder_missing
+
+        raise lab_folder_missing(notebook_dir)  # e.g. the extensions' ../lab07, not unzipped beside them
     written = build_modules(notebook_dir)
     if str(notebook_dir) not in sys.path:
         sys.path.insert(0, str(notebook_dir))

@@ -4,6 +4,8 @@
   ``NotImplementedError`` that reaches a cell as one short line naming the stub
   ("compute_jacobian is not implemented yet: ..."), instead of a chained traceback.
   The cell still fails (an ``error`` output, so nbgrader's Validate sees it).
+* :class:`LabFolderMissing`: a notebook that imports the student's earlier lab
+  (``forcelab.use_student_code("../lab07")``) where that folder is not, in one line.
 * :func:`unsaved_cells` compares the lab's cells the kernel ran (export cells,
   the answers cell) with the *saved* notebooks: the grader grades the saved
   files, and later notebooks import them. :func:`warn_if_unsaved` prints
@@ -18,6 +20,21 @@ from pathlib import Path
 
 SAVE_FIRST = "save this notebook first: the grader reads the saved file"
 NOT_IMPLEMENTED = "not implemented yet"
+
+
+class LabFolderMissing(FileNotFoundError):
+    """The folder of the student's earlier lab a notebook imports from (``../lab07``) is not there."""
+
+    def _render_traceback_(self) -> list[str]:  # IPython shows these lines in place of a traceback
+        return [f"{type(self).__name__}: {self}"]
+
+
+def lab_folder_missing(folder: Path) -> LabFolderMissing:
+    """The one-line error for a missing lab folder: where it should be, and what it should hold."""
+    return LabFolderMissing(
+        f"{folder} holds none of the lab's notebooks: put your {folder.name} folder (with your saved notebooks) "
+        f"at {folder}, next to this notebook's folder, then run this cell again"
+    )
 
 
 # -- one line per stub ----------------------------------------------------------------

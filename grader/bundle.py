@@ -26,6 +26,7 @@ import ast
 import base64
 import hashlib
 import json
+import re
 import shutil
 import sys
 import zipfile
@@ -207,7 +208,32 @@ Then start the lab:
 JupyterLab opens on the notebooks, with nbgrader's **Validate** button in each notebook's toolbar
 (it runs the notebook top to bottom and reports any failing check). Save each notebook before you start
 the next one: later notebooks import your code from the saved earlier ones.
+{earlier}"""
+EARLIER_LABS_NOTE = """
+These notebooks also import your code from {folders}: put {those} (with your saved notebooks)
+here, next to `{assignment}/`, before you start.
 """
+# forcelab.use_student_code("../lab07") in a notebook: the folder of an earlier lab it imports from
+EARLIER_LAB_CALL = re.compile(r"""use_student_code\(\s*["']\.\./([A-Za-z0-9_.-]+)/?["']""")
+
+
+def earlier_labs(notebook_dir: Path) -> list[str]:
+    """The folders of earlier labs the notebooks in ``notebook_dir`` import the student's code from (``../<name>``)."""
+    found = set()
+    for path in sorted(Path(notebook_dir).glob("*.ipynb")):
+        found |= set(EARLIER_LAB_CALL.findall(_notebook_code(path)))
+    return sorted(found)
+
+
+def readme(assignment: str, wheel: str, notebook_dir: Path) -> str:
+    """The bundle's README: what is in it, how to install it and start the lab, and the earlier labs it needs."""
+    folders = earlier_labs(notebook_dir)
+    earlier = ""
+    if folders:
+        names = ", ".join(f"`../{name}`" for name in folders)
+        those = ", ".join(f"your `{name}` folder" for name in folders)
+        earlier = EARLIER_LABS_NOTE.format(folders=names, those=those, assignment=assignment)
+    return STUDENT_README.format(assignment=assignment, wheel=wheel, earlier=earlier)
 
 
 def build(course_root: Path, assignment: str, bundle_root: Path | None = None) -> Path:
@@ -231,9 +257,7 @@ def build(course_root: Path, assignment: str, bundle_root: Path | None = None) -
         shutil.copy(release_dir / name, bundle_dir / assignment / name)
     selfchecks = tuple(criterion.selfcheck for criterion in spec.criteria) if spec is not None else ()
     wheel = write_wheel(bundle_dir, student_modules([bundle_dir / assignment], selfchecks))
-    (bundle_dir / "README.md").write_text(
-        STUDENT_README.format(assignment=assignment, wheel=wheel.name), encoding="utf-8"
-    )
+    (bundle_dir / "README.md").write_text(readme(assignment, wheel.name, bundle_dir / assignment), encoding="utf-8")
     archive = bundle_dir.parent / f"{assignment}.zip"
     with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as handle:
         for path in sorted(bundle_dir.rglob("*")):

@@ -15,7 +15,12 @@ import shutil
 import nbformat
 import pytest
 from student_env import complete_core_lab
-from test_notebooks import assert_stops_at_a_stub, first_solution_cell, run_notebook
+from test_notebooks import (
+    assert_stops_at_a_stub,
+    assert_stops_with_one_line_and_names_no_unwritten_file,
+    first_solution_cell,
+    run_notebook,
+)
 
 from forcelab.export import EXTENSION_NOTEBOOKS, SOLUTION_MARKERS
 from grader import course
@@ -105,3 +110,9 @@ def test_extension_instructor_notebook_runs_headless_without_errors_within_its_t
 def test_extension_release_notebook_runs_up_to_its_first_stub_and_stops_there(release_runs, name):
     run = release_runs[name]
     assert_stops_at_a_stub(run, first_solution_cell(run.notebook))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", EXTENSION_NOTEBOOKS)
+def test_a_blank_extension_notebook_stops_with_one_short_line_that_says_what_to_write(release_runs, name):
+    assert_stops_with_one_line_and_names_no_unwritten_file(release_runs[name])

@@ -14,7 +14,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from forcelab import experiments, export, messages
+from forcelab import experiments, export, manifest, messages
 from forcelab.selfcheck import analysis
 from forcelab.selfcheck._common import NotImplementedYet, Report, SelfCheckFailed
 from grader.layout import ASSIGNMENT, COURSE_ROOT, REPO_ROOT
@@ -122,6 +122,16 @@ def test_use_student_code_names_only_modules_with_code_the_student_wrote(tmp_pat
     assert export.modules_with_student_code(SOURCE) >= {"impedance_controller", "force_controller"}
 
 
+def test_a_missing_core_lab_folder_says_where_to_put_it_in_one_line(tmp_path):
+    """The extensions import the core lab from ../lab07: unzipped elsewhere, the student reads where it goes."""
+    (tmp_path / "lab07_extensions").mkdir()
+    with pytest.raises(messages.LabFolderMissing) as caught:
+        export.use_student_code(tmp_path / "lab07_extensions" / ".." / "lab07", quiet=True)
+    [line] = caught.value._render_traceback_()
+    assert line.startswith("LabFolderMissing: ") and str(tmp_path / "lab07") in line, line
+    assert "put your lab07 folder" in line, line
+
+
 # -- figures and promises ----------------------------------------------------------------------
 
 
@@ -139,11 +149,13 @@ def test_every_figure_an_experiment_measures_prints_with_its_unit():
     assert experiments.figure_text("contact_kept", 1.0) == "100 %"
 
 
-def test_no_notebook_prints_a_figure_picked_by_a_variable_without_its_unit():
+@pytest.mark.parametrize("assignment", list(manifest.ASSIGNMENTS))
+def test_no_notebook_prints_a_figure_picked_by_a_variable_without_its_unit(assignment):
     """``print(f"{key} {figures[key]:.4g}")`` cannot carry a unit; experiments.print_figures does."""
     bare = re.compile(r"print\(.*figures\[[a-z_]+\]")  # figures[key], not figures["name"]
     found = []
-    for path in sorted(SOURCE.glob("*.ipynb")):
+    paths = [COURSE_ROOT / "source" / assignment / name for name in manifest.get(assignment).notebook_files]
+    for path in paths:
         for index, cell in enumerate(nbformat.read(path, as_version=4).cells):
             found += [
                 f"{path.name} cell {index}: {line.strip()}" for line in cell.source.splitlines() if bare.search(line)

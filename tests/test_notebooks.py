@@ -422,12 +422,16 @@ def stop_message(run: Run) -> list[str]:
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_a_blank_release_notebook_stops_with_one_short_line_that_says_what_to_write(release_runs, name):
-    run = release_runs[name]
+    assert_stops_with_one_line_and_names_no_unwritten_file(release_runs[name])
+
+
+def assert_stops_with_one_line_and_names_no_unwritten_file(run: Run) -> None:
+    """The stub stops the run with one short line ("not implemented yet"); nothing before it names unwritten files."""
     lines = stop_message(run)
     assert len(lines) == 1 and "not implemented yet" in lines[0], f"{run.where()}: {lines}"
     assert len(lines[0]) < 400, lines[0]
     printed = [o.get("text", "") for cell in run.notebook.cells[: run.failed_cell] for o in cell.get("outputs", [])]
-    assert not any("using your" in text for text in printed), f"{name} names files the student has not written"
+    assert not any("using your" in text for text in printed), f"{run.name} names files the student has not written"
 
 
 @pytest.mark.slow

@@ -269,3 +269,7 @@ def test_the_bundle_readme_says_how_to_install_and_start(student_environments, a
     text = (student_environment.bundle_dir / "README.md").read_text(encoding="utf-8")
     wheel = next(student_environment.bundle_dir.glob("*.whl")).name
     assert f"pip install {wheel}" in text and f"forcelab-lab {assignment}" in text, text
+    earlier = bundle.earlier_labs(student_environment.bundle_dir / assignment)
+    assert earlier == ([] if assignment == ASSIGNMENT else [ASSIGNMENT]), earlier  # the extensions use ../lab07
+    for name in earlier:
+        assert f"`../{name}`" in text and f"put your `{name}` folder" in text, text
