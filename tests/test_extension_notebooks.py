@@ -22,6 +22,7 @@ from test_notebooks import (
     run_notebook,
 )
 
+from forcelab import manifest
 from forcelab.export import EXTENSION_NOTEBOOKS, SOLUTION_MARKERS
 from grader import course
 from grader.layout import COURSE_ROOT, SOLUTIONS
@@ -115,4 +116,5 @@ def test_extension_release_notebook_runs_up_to_its_first_stub_and_stops_there(re
 @pytest.mark.slow
 @pytest.mark.parametrize("name", EXTENSION_NOTEBOOKS)
 def test_a_blank_extension_notebook_stops_with_one_short_line_that_says_what_to_write(release_runs, name):
-    assert_stops_with_one_line_and_names_no_unwritten_file(release_runs[name])
+    """Only the core lab's modules, which the student wrote in ../lab07, are named as "yours"."""
+    assert_stops_with_one_line_and_names_no_unwritten_file(release_runs[name], written=manifest.LAB07.module_names)

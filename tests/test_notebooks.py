@@ -425,13 +425,19 @@ def test_a_blank_release_notebook_stops_with_one_short_line_that_says_what_to_wr
     assert_stops_with_one_line_and_names_no_unwritten_file(release_runs[name])
 
 
-def assert_stops_with_one_line_and_names_no_unwritten_file(run: Run) -> None:
-    """The stub stops the run with one short line ("not implemented yet"); nothing before it names unwritten files."""
+def assert_stops_with_one_line_and_names_no_unwritten_file(run: Run, written: tuple[str, ...] = ()) -> None:
+    """The stub stops the run with one short line ("not implemented yet"); nothing before it names unwritten files.
+
+    ``written``: the student modules the student did write (beside the notebook, or in ``../lab07``).
+    """
     lines = stop_message(run)
     assert len(lines) == 1 and "not implemented yet" in lines[0], f"{run.where()}: {lines}"
     assert len(lines[0]) < 400, lines[0]
-    printed = [o.get("text", "") for cell in run.notebook.cells[: run.failed_cell] for o in cell.get("outputs", [])]
-    assert not any("using your" in text for text in printed), f"{run.name} names files the student has not written"
+    outputs = [output for cell in run.notebook.cells[: run.failed_cell] for output in cell.get("outputs", [])]
+    printed = "".join(output.get("text", "") for output in outputs)
+    named = set(re.findall(r"using your (\w+)\.py", printed))
+    unwritten = sorted(named - set(written)) or (["using your ..."] if not written and "using your" in printed else [])
+    assert not unwritten, f"{run.name} names files the student has not written: {unwritten}"
 
 
 @pytest.mark.slow
