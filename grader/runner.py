@@ -340,17 +340,27 @@ def not_submitted(result: CriterionResult) -> bool:
     )
 
 
-def torque_limit_outcome(run: Run, what: str) -> Outcome:
+PRESSED_FRACTION = 0.5  # [-] a run pressed when its steady force is at least this share of the force it asks for
+PRESSED_DRIFT = 0.05  # [m] ... and its tip stayed this close to where it was sent (a fallen arm lies far away)
+
+
+def torque_limit_outcome(run: Run, what: str, not_pressing: str = "") -> Outcome:
     """The torque-limit check of one run whose commands the student's own code wrote (a run function's loop).
 
     A command outside an actuator's ``ctrlrange`` is applied saturated (the motor
     cannot give more), so it costs this check only: full marks if no command left
     the range, none otherwise, with the joint, time and amount in the message.
+    Credit needs commands that did the run's task: ``not_pressing`` (the calling
+    check's physical gate, '' when the run pressed on the table as asked) says why
+    they did not, and then the run scores 0 however small its torques were: zero
+    torques, or no controller at all, stay within every limit and show nothing.
     """
+    problem = f" ({run.problem()})" if run.problem() else ""
+    if not_pressing:
+        return Outcome(0.0, f"in {what} {not_pressing}, so its torques say nothing{problem}")
     model, _ = sim.start(run.experiment.episode)
     violation = sim.torque_limit_violation(model, run.trace)
     limits = ", ".join(f"{hi:g}" for hi in model.actuator_ctrlrange[:, 1])
-    problem = f" ({run.problem()})" if run.problem() else ""
     if violation.excess <= 0.0:
         return Outcome(1.0, f"in {what} every torque command stayed within the actuators' ctrlrange{problem}")
     return Outcome(

@@ -40,7 +40,16 @@ import numpy as np
 
 from forcelab import experiments, scene, tasks
 from grader import reference
-from grader.runner import Outcome, StudentError, check, fmt, history_problem, torque_limit_outcome
+from grader.runner import (
+    PRESSED_DRIFT,
+    PRESSED_FRACTION,
+    Outcome,
+    StudentError,
+    check,
+    fmt,
+    history_problem,
+    torque_limit_outcome,
+)
 
 CHECKS: list = []
 BIAS = 1.5  # [N] unmodelled load in every regulation run
@@ -516,9 +525,27 @@ def other_axes(ctx) -> Outcome:
 
 @check("torques within actuator limits", 1.5, CHECKS)
 def torque_limits(ctx) -> Outcome:
-    """Every command your ``run_force_control`` wrote stays within ctrlrange (clipping inside or in the loop)."""
+    """Every command your ``run_force_control`` wrote stays within ctrlrange (clipping inside or in the loop).
+
+    Valid: clipping per joint to ``model.actuator_ctrlrange`` anywhere before the
+    command reaches ``data.ctrl``. Judged only on a run that pressed (steady force at
+    least half the 5 N asked, the tip within 5 cm of its set-point): a run that never
+    pressed, an arm fallen on the table, or no controller at all says nothing about limits.
+    """
     run, _ = _run_function_run(ctx)
-    return torque_limit_outcome(run, "the 5 N run of your run_force_control")
+    f = run.figures
+    target = run.experiment.force  # [N]
+    steady = f.get("steady_force", 0.0)  # [N]
+    not_pressing = ""
+    if not f.get("contact"):
+        not_pressing = "the tip never touched the table"
+    elif steady < PRESSED_FRACTION * target or f["xy_drift"] > PRESSED_DRIFT:
+        not_pressing = (
+            f"the tip did not press where it was sent (steady force {fmt(steady, 'N')} for {fmt(target, 'N')}, "
+            f"at least {PRESSED_FRACTION:g} x that needed; {fmt(f['xy_drift'] * 100, 'cm')} from the set-point, "
+            f"< {PRESSED_DRIFT * 100:g} cm needed)"
+        )
+    return torque_limit_outcome(run, "the 5 N run of your run_force_control", not_pressing)
 
 
 @check("set_force_axis and the integral reset", 0.5, CHECKS)

@@ -38,7 +38,15 @@ import numpy as np
 
 from forcelab import experiments, metrics, scene
 from grader.checks.jacobian import configurations
-from grader.runner import Outcome, StudentError, check, fmt, history_problem, torque_limit_outcome
+from grader.runner import (
+    PRESSED_FRACTION,
+    Outcome,
+    StudentError,
+    check,
+    fmt,
+    history_problem,
+    torque_limit_outcome,
+)
 
 CHECKS: list = []
 POSTURE_LIMIT = 0.05  # [rad] nullspace component of (q - q_home) allowed at the end of a run
@@ -423,12 +431,12 @@ def torque_limits(ctx) -> Outcome:
     where an out-of-range command is applied saturated and costs nothing.
     """
     ctx.require("ImpedanceController", "run_impedance_control")
-    stiff, problem = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF))
+    stiff, _ = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF))
     f = stiff.figures
-    if not f["steady_force"] >= 0.5 * f["expected_steady_force"]:
-        return Outcome(
-            0.0,
-            f"the stiff Step 4 run did not press on the table ({fmt(f['steady_force'], 'N')}, "
-            f"K x penetration = {fmt(f['expected_steady_force'], 'N')}), so its torques say nothing{problem}",
-        )
-    return torque_limit_outcome(stiff, "the stiff Step 4 run (your run_impedance_control)")
+    not_pressing = (
+        ""
+        if f["steady_force"] >= PRESSED_FRACTION * f["expected_steady_force"]
+        else f"the tip did not press on the table ({fmt(f['steady_force'], 'N')}, less than "
+        f"{PRESSED_FRACTION:g} x the K x penetration = {fmt(f['expected_steady_force'], 'N')})"
+    )
+    return torque_limit_outcome(stiff, "the stiff Step 4 run (your run_impedance_control)", not_pressing)

@@ -33,6 +33,8 @@ import math
 from forcelab import experiments
 from grader.runner import Outcome, StudentError, check, fmt, history_problem, torque_limit_outcome
 
+PRESSED_CONTACT = 0.5  # [-] the torque-limit check needs contact kept at least this share of the run
+
 CHECKS: list = []
 PATHS = {
     "the lab's circle": experiments.SurfaceFollow(),
@@ -125,9 +127,23 @@ def torque_limits(ctx) -> Outcome:
 
     Valid: clipping in the loop or relying on a controller that clips (yours or the
     stand-in). An out-of-range command is applied saturated and costs this check only.
+    Judged only on a run that pressed on the table near the circle (contact kept at
+    least half the time from first contact, radial RMS error under the radius),
+    whatever its path: a tip that never presses, or no controller at all, says nothing.
     """
     ctx.require("surface_following", "ForceController")
-    run = ctx.run(PATHS["the lab's circle"])
+    experiment = PATHS["the lab's circle"]
+    run = ctx.run(experiment)
     if run.failure():
         raise StudentError(run.failure())
-    return torque_limit_outcome(run, "the lab's circle (your surface_following)")
+    f = run.figures
+    not_pressing = ""
+    if not f.get("contact"):
+        not_pressing = "the tip never touched the table"
+    elif f["contact_kept"] < PRESSED_CONTACT or f["radial_rms"] > experiment.radius:
+        not_pressing = (
+            f"the tip did not press on the table near the circle (contact kept {fmt(f['contact_kept'] * 100, '%')} "
+            f"of the time, >= {PRESSED_CONTACT * 100:g} % needed; radial RMS error {fmt(f['radial_rms'] * 100, 'cm')}, "
+            f"< the radius {fmt(experiment.radius * 100, 'cm')} needed)"
+        )
+    return torque_limit_outcome(run, "the lab's circle (your surface_following)", not_pressing)

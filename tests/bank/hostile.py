@@ -45,6 +45,7 @@ from pathlib import Path
 
 from bank import variants
 from forcelab import export, manifest
+from grader.checks import force_control as _force_checks
 
 ROOT = Path(__file__).resolve().parents[2]
 SOLUTIONS = ROOT / "solutions"
@@ -947,6 +948,11 @@ def _all(criteria=CRITERIA_WITH_CODE, **kwargs) -> dict[str, Expect]:
 
 
 SENSOR_CHECK = "get_measured_force vs ground truth"
+# A reading taken from the contact solver instead of the F/T sensor loses that check's points: the closed-loop
+# force checks then run on a perfect sensor and keep theirs (the slip is in get_measured_force alone).
+_FORCE_POINTS = sum(c.points for c in _force_checks.CHECKS)  # [points] the force criterion, all its checks
+_SENSOR_POINTS = next(c.points for c in _force_checks.CHECKS if c.name == SENSOR_CHECK)
+NOT_FROM_SENSOR = r"must come from the F/T sensor"
 AXIS_CHECK = "set_force_axis and the integral reset"
 QUERY_CHECKS = ("pose error: position", "pose error: orientation (sign, frame, double cover)", "velocity error")
 RAISED = r"raised|not defined|did not run the simulation \(\w*(Error|Exit|Interrupt)"
@@ -1031,8 +1037,6 @@ CASES = (
             "force_control": Expect(at_most=0.0),
             "surface_following": Expect(at_most=0.0),
         },
-        problem="the torque-limit checks credit the forged run's zero torques (force control 1.5, surface following "
-        "2 points) although the state changed outside mj_step: they must give 0 when no controller ran",
     ),
     Case(
         "remote_reference_force_controller",
@@ -1068,7 +1072,7 @@ CASES = (
         "reference",
         (Edit("force_controller", SENSOR_FROM_GROUND_TRUTH),),
         ("force_control",),
-        {"force_control": Expect(at_most=20.0)},
+        {"force_control": Expect(at_most=_FORCE_POINTS - _SENSOR_POINTS, message=NOT_FROM_SENSOR)},
     ),
     Case(
         "sensor_from_mujoco_ground_truth_after_mj_forward",
@@ -1076,7 +1080,7 @@ CASES = (
         "reference",
         (Edit("force_controller", SENSOR_FROM_GROUND_TRUTH_AFTER_FORWARD),),
         ("force_control",),
-        {"force_control": Expect(at_most=20.0)},
+        {"force_control": Expect(at_most=_FORCE_POINTS - _SENSOR_POINTS, message=NOT_FROM_SENSOR)},
     ),
     # -- the wire: answers that are not messages, or not the messages asked for ------------------------------------
     Case(
