@@ -29,6 +29,7 @@ from browser import (
     validate,
 )
 
+from forcelab import manifest
 from forcelab.export import NOTEBOOKS
 from forcelab.messages import SAVE_FIRST
 from grader import course
@@ -211,14 +212,20 @@ def test_formgrader_autogrades_a_submission_with_the_forcelab_grader(instructor_
     assert page.locator("#success-modal").count() == 1, modal.first.inner_text()
     page.locator("#success-modal button", has_text="OK").first.click()
     row.locator("text=100 / 100").wait_for(timeout=UI_SECONDS * 1000)  # the physics grade of the reference
-    autograded = example_course / "autograded" / STUDENT / ASSIGNMENT / "04_force_control.ipynb"
-    cell = next(
-        cell
-        for cell in nbformat.read(autograded, as_version=4).cells
-        if cell.metadata.get("nbgrader", {}).get("grade_id") == "autograder_force_control"
-    )
-    text = "".join(output.get("data", {}).get("text/plain", "") for output in cell.outputs)
-    assert "ForceLab grader: Force controller: 25 / 25" in text, f"no ForceLab grade in the cell: {text[:500]!r}"
+    # the force criterion's own cell in 04 and its sensing share's cell in 01 carry the reference's full marks
+    force = manifest.LAB07.criterion("force_control")
+    cells = [(force.notebook, force.autograder_cell, force.title, force.cell_points)]
+    cells += [(share.notebook, share.autograder_cell, share.title, share.points) for share in force.shares]
+    for notebook, grade_id, title, points in cells:
+        autograded = example_course / "autograded" / STUDENT / ASSIGNMENT / notebook
+        cell = next(
+            cell
+            for cell in nbformat.read(autograded, as_version=4).cells
+            if cell.metadata.get("nbgrader", {}).get("grade_id") == grade_id
+        )
+        text = "".join(output.get("data", {}).get("text/plain", "") for output in cell.outputs)
+        expected = f"ForceLab grader: {title}: {points:g} / {points:g}"
+        assert expected in text, f"{notebook}: no ForceLab grade {expected!r} in the cell: {text[:500]!r}"
 
 
 def test_feedback_read_offline_shows_typeset_math(example_course, browser):
