@@ -34,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import os
 import socket
 import subprocess
@@ -115,6 +116,30 @@ def check_reachable(address: str, seconds: float = CONNECT_SECONDS) -> None:
         ) from None
 
 
+class _OneLineRecords(logging.Filter):
+    """A log record of dask.distributed's client as one line: its traceback cut to the exception's last line.
+
+    The instructor's run says itself what a lost scheduler or worker means and what to
+    do; distributed's own records (it retries, reconnects, gives up) stay, without the
+    internals' tracebacks.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.exc_info and record.exc_info[1] is not None:
+            error = record.exc_info[1]
+            record.msg = f"{record.getMessage()} ({type(error).__name__}: {error})"
+            record.args = ()
+        record.exc_info = record.exc_text = record.stack_info = None
+        return True
+
+
+def _quiet_distributed_logs() -> None:
+    """Every handler of the ``distributed`` loggers writes one-line records (see :class:`_OneLineRecords`)."""
+    for handler in logging.getLogger("distributed").handlers:
+        if not any(isinstance(f, _OneLineRecords) for f in handler.filters):
+            handler.addFilter(_OneLineRecords())
+
+
 def connect(address: str, log: Callable[[str], None] = print):
     """A ``distributed.Client`` on the scheduler at ``address``, with workers that run this very grader."""
     try:
@@ -124,6 +149,7 @@ def connect(address: str, log: Callable[[str], None] = print):
             "--scheduler needs dask.distributed: install the cluster extra (pip install -e '.[cluster]')"
         ) from None
     check_reachable(address)
+    _quiet_distributed_logs()
     try:
         client = distributed.Client(address, timeout=CONNECT_SECONDS, set_as_default=False)
     except (OSError, TimeoutError) as error:
