@@ -4,7 +4,7 @@
 ``<course>/bundle/<assignment>/``::
 
     README.md                                   how to install it and start the lab
-    forcelab_student-<version>-py3-none-any.whl the student-side library
+    forcelab_student-<version>-py3-none-any.whl the student-side library (see wheel_version)
     <assignment>/*.ipynb                        the release notebooks
 
 and the same as ``<course>/bundle/<assignment>.zip``, the one file to hand out.
@@ -148,9 +148,22 @@ def wheel_files(modules: list[str]) -> dict[str, bytes]:
     return files
 
 
-def write_wheel(out_dir: Path, modules: list[str]) -> Path:
-    """Write the ``forcelab-student`` wheel of ``modules`` into ``out_dir``; returns its path."""
-    version = forcelab.__version__
+def wheel_version(assignment: str | None = None) -> str:
+    """The ``forcelab-student`` version of ``assignment``'s bundle: later assignments of the manifest, later versions.
+
+    Every bundle's wheel is the same distribution (it installs the ``forcelab`` package), so
+    a student who does the core lab and then its extensions in one venv must get the second
+    wheel installed over the first: pip keeps an installed wheel of the same version. The
+    core lab's is ``forcelab.__version__``; the n-th assignment after it ``<version>.post<n>``.
+    """
+    order = list(manifest.ASSIGNMENTS)
+    index = order.index(assignment) if assignment in order else 0
+    return forcelab.__version__ if index == 0 else f"{forcelab.__version__}.post{index}"
+
+
+def write_wheel(out_dir: Path, modules: list[str], assignment: str | None = None) -> Path:
+    """Write ``assignment``'s ``forcelab-student`` wheel of ``modules`` into ``out_dir``; returns its path."""
+    version = wheel_version(assignment)
     dist_info = f"forcelab_student-{version}.dist-info"
     metadata = [
         "Metadata-Version: 2.1",
@@ -236,6 +249,29 @@ def readme(assignment: str, wheel: str, notebook_dir: Path) -> str:
     return STUDENT_README.format(assignment=assignment, wheel=wheel, earlier=earlier)
 
 
+def earlier_assignments(assignment: str) -> list[str]:
+    """The manifest's assignments before ``assignment`` (the core lab before its extensions)."""
+    order = list(manifest.ASSIGNMENTS)
+    return order[: order.index(assignment)] if assignment in order else []
+
+
+def bundle_modules(course_root: Path, assignment: str) -> list[str]:
+    """The modules of ``assignment``'s wheel: what its release notebooks and those of every earlier assignment need.
+
+    A later bundle holds every earlier one's library, so the last one installed serves
+    all the notebooks a student has (see :func:`wheel_version`).
+    """
+    names = [*earlier_assignments(assignment), assignment]
+    folders = [Path(course_root) / "release" / name for name in names]
+    selfchecks = tuple(
+        criterion.selfcheck
+        for name in names
+        if name in manifest.ASSIGNMENTS
+        for criterion in manifest.get(name).criteria
+    )
+    return student_modules([folder for folder in folders if folder.is_dir()], selfchecks)
+
+
 def build(course_root: Path, assignment: str, bundle_root: Path | None = None) -> Path:
     """Write ``<bundle_root>/<assignment>/`` (and its ``.zip``) from the course's release; returns the folder.
 
@@ -255,8 +291,7 @@ def build(course_root: Path, assignment: str, bundle_root: Path | None = None) -
         raise FileNotFoundError(f"{release_dir} lacks {', '.join(missing)}: generate the release first")
     for name in names:
         shutil.copy(release_dir / name, bundle_dir / assignment / name)
-    selfchecks = tuple(criterion.selfcheck for criterion in spec.criteria) if spec is not None else ()
-    wheel = write_wheel(bundle_dir, student_modules([bundle_dir / assignment], selfchecks))
+    wheel = write_wheel(bundle_dir, bundle_modules(course_root, assignment), assignment)
     (bundle_dir / "README.md").write_text(readme(assignment, wheel.name, bundle_dir / assignment), encoding="utf-8")
     archive = bundle_dir.parent / f"{assignment}.zip"
     with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as handle:

@@ -20,7 +20,10 @@ gets the core lab completed, as a student who did it has it (:func:`student_env.
 from __future__ import annotations
 
 import importlib.metadata
+import json
 import re
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -93,6 +96,31 @@ def test_the_wheel_holds_the_student_side_library_and_nothing_of_the_instructors
     ), "the bundle holds more than its notebooks, its wheel and its README"
     selfchecks = {criterion.selfcheck for criterion in manifest.get(assignment).criteria}
     assert selfchecks <= modules, f"the manifest's self-checks missing from the wheel: {sorted(selfchecks - modules)}"
+
+
+def test_a_later_assignments_wheel_installs_over_an_earlier_one_and_serves_both(student_environments):
+    """One venv for the whole course: the extensions' wheel replaces the core lab's, and holds its library too.
+
+    Every bundle installs the same ``forcelab-student`` distribution; pip keeps an installed
+    wheel of the same version, so the later assignment's wheel has a later version and
+    every module of the earlier one's.
+    """
+    core, later = student_environments(ASSIGNMENTS[0]), student_environments(ASSIGNMENTS[-1])
+    core_wheel, later_wheel = (next(env.bundle_dir.glob("*.whl")) for env in (core, later))
+    core_modules, later_modules = wheel_modules(wheel_names(core)), wheel_modules(wheel_names(later))
+    assert core_modules <= later_modules, f"missing from the later wheel: {sorted(core_modules - later_modules)}"
+    report = subprocess.run(  # pip's own decision, without changing the core lab's venv
+        [sys.executable, "-m", "pip", "--python", str(core.python), "install", "--no-index", "--no-deps"]
+        + ["--dry-run", "--report", "-", "-q", str(later_wheel)],
+        env=core.environment(),
+        capture_output=True,
+        text=True,
+    )
+    assert report.returncode == 0, report.stderr[-2000:]
+    installs = [item["metadata"]["version"] for item in json.loads(report.stdout)["install"]]
+    assert installs == [bundle.wheel_version(ASSIGNMENTS[-1])], (
+        f"pip would not install {later_wheel.name} over {core_wheel.name} (it would install {installs})"
+    )
 
 
 def test_the_core_labs_wheel_holds_its_experiments_plots_and_self_checks(student_environment):
