@@ -19,12 +19,11 @@ from collections.abc import Callable
 from concurrent.futures import as_completed
 from pathlib import Path
 
-from grader import lifetime, records, storage
+from grader import lifetime, nbgrader_phases, records, storage
 from grader.coursedir import (
     GRADEBOOK_WAIT,
     CourseError,
     check_course,
-    nbgrader_on_gradebook,
     submitted_students,
 )
 from grader.exports import export_csv, write_gradescope_results
@@ -213,10 +212,13 @@ def _autograde(
         done = [s for s in readable if state.get(s) == records.submission_hash(paths[s])]
         pending = [s for s in readable if s not in done]
         run.update(phase="gradebook", done=len(done))
+        in_process = nbgrader_phases.InProcess(course_root) if pending or export_grades else None
         if pending:
             progress = Progress(len(pending), "gradebook")
             for student in pending:
-                problem, note = autograde_student(course_root, assignment, student, gradebook_wait, log)
+                problem, note = autograde_student(
+                    course_root, assignment, student, gradebook_wait, log, runner=in_process
+                )
                 if problem is not None:
                     failed[student] = problem
                     progress.step(f"{student}: FAILED")
@@ -240,12 +242,12 @@ def _autograde(
         run["done"] = len(done)
         if feedback:
             run["phase"], phase = "feedback", time.perf_counter()
-            nbgrader_on_gradebook(course_root, gradebook_wait, log, "generate_feedback", assignment, "--force")
+            nbgrader_phases.generate_feedback(course_root, assignment, everyone, jobs, gradebook_wait)
             write_gradescope_results(course_root, assignment, everyone)
             seconds["feedback"] = time.perf_counter() - phase
         if export_grades:
             run["phase"], phase = "export", time.perf_counter()
-            result["csv"] = export_csv(course_root, gradebook_wait, log)
+            result["csv"] = export_csv(course_root, gradebook_wait, log, runner=in_process)
             seconds["export"] = time.perf_counter() - phase
     except lifetime.Interrupted as stop:
         stop.phase, stop.done, stop.total = run["phase"], run["done"], run["total"]

@@ -60,13 +60,24 @@ def nbgrader(course_root: Path, *arguments: str, check: bool = True, quiet: bool
     return completed
 
 
-def nbgrader_on_gradebook(course_root, gradebook_wait, log, *arguments, check=False) -> subprocess.CompletedProcess:
-    """An nbgrader command that uses the gradebook: while another program holds it locked, wait, then retry."""
+def nbgrader_on_gradebook(
+    course_root, gradebook_wait, log, *arguments, check=False, runner=None
+) -> subprocess.CompletedProcess:
+    """An nbgrader command that uses the gradebook: while another program holds it locked, wait, then retry.
+
+    ``runner``: a :class:`grader.nbgrader_phases.InProcess` that answers the
+    command through nbgrader's API in this process (no new Python process).
+    """
     url = gradebook_url(course_root)
     deadline = time.monotonic() + gradebook_wait
     while True:
         gradebook_lock.wait_until_free(url, max(0.0, deadline - time.monotonic()), log)
-        completed = nbgrader(course_root, *arguments, check=False)
+        if runner is not None:
+            completed = runner.run(*arguments)
+            if completed.returncode != 0 and storage.is_full(completed.stderr):
+                raise storage.StorageFull(course_root, f"nbgrader {arguments[0]}")
+        else:
+            completed = nbgrader(course_root, *arguments, check=False)
         if completed.returncode == 0 or not gradebook_lock.is_locked(completed.stderr):
             break
         if time.monotonic() >= deadline:

@@ -15,12 +15,19 @@ from grader.records import records_dir
 from grader.rubric import CRITERIA
 
 
-def export_csv(course_root: Path, gradebook_wait: float = GRADEBOOK_WAIT, log: Callable[[str], None] = print) -> Path:
-    """nbgrader's ``grades.csv``, written to a temporary file and renamed: never half a file."""
+def export_csv(
+    course_root: Path, gradebook_wait: float = GRADEBOOK_WAIT, log: Callable[[str], None] = print, runner=None
+) -> Path:
+    """nbgrader's ``grades.csv``, written to a temporary file and renamed: never half a file.
+
+    ``runner``: nbgrader's API in this process (:class:`grader.nbgrader_phases.InProcess`) instead of a command.
+    """
     target = Path(course_root) / "grades.csv"
     temporary = target.with_name(f".{target.name}{storage.TEMPORARY_SUFFIX}")
     try:
-        nbgrader_on_gradebook(course_root, gradebook_wait, log, "export", f"--to={temporary}", check=True)
+        nbgrader_on_gradebook(
+            course_root, gradebook_wait, log, "export", f"--to={temporary}", check=True, runner=runner
+        )
         os.replace(temporary, target)
     finally:
         temporary.unlink(missing_ok=True)

@@ -20,7 +20,7 @@ from grader.coursedir import GRADEBOOK_WAIT, gradebook_url, nbgrader_on_gradeboo
 
 
 def autograde_student(
-    course_root: Path, assignment: str, student: str, gradebook_wait: float = GRADEBOOK_WAIT, log=print
+    course_root: Path, assignment: str, student: str, gradebook_wait: float = GRADEBOOK_WAIT, log=print, runner=None
 ) -> tuple[str | None, str | None]:
     """``nbgrader autograde`` of one student into the gradebook: (why it failed or None, a note or None).
 
@@ -29,7 +29,8 @@ def autograde_student(
     the rest. Such a submission is autograded one readable notebook at a time
     instead, and the unreadable notebooks score 0, as a notebook never
     submitted does. The same one-at-a-time run names the notebook when
-    nbgrader fails for another reason.
+    nbgrader fails for another reason. ``runner``: nbgrader's API in this
+    process (:class:`grader.nbgrader_phases.InProcess`) instead of a command.
     """
     course_root = Path(course_root)
     submitted = sorted((course_root / "submitted" / student / assignment).glob("*.ipynb"))
@@ -37,7 +38,7 @@ def autograde_student(
     readable = [path for path in notebooks if _readable(path)]
     if notebooks and readable == notebooks:
         completed = nbgrader_on_gradebook(
-            course_root, gradebook_wait, log, "autograde", assignment, f"--student={student}", "--force"
+            course_root, gradebook_wait, log, "autograde", assignment, f"--student={student}", "--force", runner=runner
         )
         if completed.returncode == 0:
             return None, None
@@ -53,6 +54,7 @@ def autograde_student(
             f"--student={student}",
             f"--notebook={path.stem}",
             "--force",
+            runner=runner,
         )
         if completed.returncode != 0:  # the other notebooks are still graded; this one scores 0 (retried next run)
             failures.append(f"nbgrader autograde failed on {path.name}: {_last_error(completed.stderr)}")
