@@ -1,10 +1,14 @@
-"""Grading a class at scale: the summary line, and the physics on a real Dask cluster.
+"""Grading a class at scale: nbgrader's phases through its API, the summary line, the physics on a Dask cluster.
 
 The bundled example class (8 students, ``forcelab example-class``) is built
 once and copied for each run:
 
 * ``local``: ``course.autograde(jobs=2)``, the reference every other run is
   compared with;
+* ``cli``: the same course with the records of ``local`` (no physics), its
+  gradebook, feedback and CSV made again by nbgrader's command line, one
+  ``nbgrader autograde`` process per student: the same rows, pages and CSV as
+  the API makes;
 * ``dask``: ``forcelab autograde --scheduler`` on a real ``dask scheduler``
   with two ``dask worker`` processes on 127.0.0.1: the same gradebook totals,
   feedback and CSV as ``local``;
@@ -126,7 +130,27 @@ def grades(root: Path) -> dict[str, dict]:
     return {student: records.load(records_dir(root, A), student)["grade"] for student in STUDENTS}
 
 
-# -- 1. the summary line ------------------------------------------------------------------------------------
+# -- 1. nbgrader's phases through its API, the same as its command line -------------------------------------
+
+
+def test_the_api_phases_make_the_gradebook_feedback_and_csv_of_nbgraders_command_line(built, local, tmp_path):
+    root = copy_course(built, tmp_path / "course")  # its gradebook has the assignment, no submission yet
+    shutil.copytree(local["root"] / ".forcelab" / "records", root / ".forcelab" / "records")
+    records_before = files(root, f".forcelab/records/{A}/*.json")
+    for student in STUDENTS:  # as `forcelab autograde` ran nbgrader before: a process per student
+        course.nbgrader(root, "autograde", A, f"--student={student}", "--force")
+    course.nbgrader(root, "generate_feedback", A, "--force")
+    course.nbgrader(root, "export")
+    assert files(root, f".forcelab/records/{A}/*.json") == records_before  # no physics: the records were used
+    assert gradebook_rows(root) == gradebook_rows(local["root"])
+    assert files(root, f"autograded/*/{A}/*.ipynb") == files(local["root"], f"autograded/*/{A}/*.ipynb")
+    feedback = files(local["root"], f"feedback/*/{A}/*.html")
+    assert len(feedback) == 6 * len(STUDENTS)
+    assert files(root, f"feedback/*/{A}/*.html") == feedback
+    assert csv_text(root) == csv_text(local["root"])
+
+
+# -- 1b. the summary line -----------------------------------------------------------------------------------
 
 
 def test_the_local_run_ends_with_its_summary_line(local):
