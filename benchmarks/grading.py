@@ -489,6 +489,40 @@ def regrade_records(root: Path, students: list[str], jobs: int, log_file: Path, 
     return autograde_class(root, jobs, students, False, log_file, scheduler)
 
 
+def nbgrader_command_line_phases(root: Path, students: list[str]) -> dict:
+    """The nbgrader phases as ``forcelab autograde`` ran them before: a process per student, then one for feedback.
+
+    On the graded course (the records are current: no physics), ``students``
+    are autograded into the gradebook again by ``nbgrader autograde``, one
+    command each, then ``nbgrader generate_feedback`` and ``nbgrader export``.
+    """
+    gradebook = timed(lambda: [nbgrader_autograde(root, ASSIGNMENT, s) for s in students])[0]
+    prefix = os.path.commonprefix(students)
+    pattern = prefix + "[" + "".join(sorted({s[len(prefix)] for s in students if len(s) > len(prefix)})) + "]*"
+    if len(students) == 1:
+        pattern = students[0]
+    feedback = timed(course.nbgrader, root, "generate_feedback", ASSIGNMENT, f"--student={pattern}", "--force")[0]
+    export = timed(course.nbgrader, root, "export")[0]
+    return {"gradebook": gradebook, "feedback": feedback, "export": export, "students": len(students)}
+
+
+def nbgrader_api_phases(root: Path, students: list[str], jobs: int) -> dict:
+    """The same through nbgrader's API in long-lived processes (:mod:`grader.nbgrader_phases`)."""
+    from grader import gradebook, nbgrader_phases
+    from grader.exports import export_csv
+
+    def gradebook_phase():
+        runner = nbgrader_phases.InProcess(root)
+        for student in students:
+            gradebook.autograde_student(root, ASSIGNMENT, student, runner=runner)
+        return runner
+
+    seconds_gradebook, runner = timed(gradebook_phase)
+    feedback = timed(nbgrader_phases.generate_feedback, root, ASSIGNMENT, students, jobs, course.GRADEBOOK_WAIT)[0]
+    export = timed(export_csv, root, runner=runner)[0]
+    return {"gradebook": seconds_gradebook, "feedback": feedback, "export": export, "students": len(students)}
+
+
 def dask_scaling(work: Path, root: Path, students: list[str], log_file: Path) -> dict:
     """The physics of ``students`` on a real local Dask cluster with one worker, then with two."""
     from grader import cluster
@@ -509,6 +543,8 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
     two = autograde_class(root, 2, students, True, log_file)
     # nbgrader's phases, before (a process per student) and after (the API), on the same records
     subset = students[:subset_size]
+    before = nbgrader_command_line_phases(root, subset)  # nbgrader's phases: a command per student...
+    after = nbgrader_api_phases(root, subset, 2)  # ...and its API, on the same records
     # jobs=1 against jobs=2 on the same submissions, back to back (the load of the shared machine drifts)
     one = regrade_records(root, subset, 1, log_file)
     two_again = regrade_records(root, subset, 2, log_file)
@@ -552,6 +588,13 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
             ("Dask speed-up, 2 workers / 1", f"{ratio(dask_rate_2, dask_rate_1):.2f} x",
              f"(2 cores, shared); Dask vs local at 1: {ratio(dask_rate_1, rate_1):.2f} x"),
         ]  # fmt: skip
+    for label, phases in (("BEFORE (a command each)", before), ("AFTER (nbgrader's API)", after)):
+        each = ratio(phases["gradebook"] + phases["feedback"], phases["students"])
+        rows.append(
+            (f"nbgrader phases per student, {phases['students']} students, {label}", seconds(each),
+             f"autograde {ratio(phases['gradebook'], phases['students']):.2f} s + feedback "
+             f"{ratio(phases['feedback'], phases['students']):.2f} s; export {phases['export']:.2f} s")
+        )  # fmt: skip
     print_rows(rows)
     print(f"  the summary line of the jobs=2 run: {two['summary']}")
     runs = [two, one, two_again] + ([scaling["one"], scaling["two"]] if scaling else [])
