@@ -88,24 +88,28 @@ def child_setup():
     return setup
 
 
-def _start_worker(parent_pid: int) -> None:
+def _start_worker(parent_pid: int, initializer=None, initargs: tuple = ()) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(parent_pid)
+    if initializer is not None:
+        initializer(*initargs)
 
 
-def worker_pool(jobs: int) -> ProcessPoolExecutor:
+def worker_pool(jobs: int, initializer=None, initargs: tuple = ()) -> ProcessPoolExecutor:
     """A pool of ``jobs`` worker processes that die with this process (see the module's docstring).
 
     They are started with ``spawn``: they inherit none of this process's open
     files (the course lock among them) and no thread state. Every worker is
     started by the thread that submits the tasks; a parent-death signal
     follows that thread, so use the pool from one thread and stop it there.
+    ``initializer(*initargs)`` (picklable) runs in each worker once it is
+    bound to this process (e.g. to load something every task of it uses).
     """
     return ProcessPoolExecutor(
         max_workers=jobs,
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_start_worker,
-        initargs=(os.getpid(),),
+        initargs=(os.getpid(), initializer, initargs),
     )
 
 

@@ -1,32 +1,38 @@
-"""nbgrader's commands through its Python API, in a long-lived process: no new Python per student.
+"""nbgrader's commands through its Python API, in long-lived processes: no new Python per student.
 
-``forcelab autograde`` runs ``nbgrader autograde`` once per student, then
+``forcelab autograde`` ran ``nbgrader autograde`` once per student, then
 ``generate_feedback`` and ``export``; each command is a new process whose
-start-up (~3 s) is most of its cost. :class:`InProcess` answers the same
+start-up (~3 s) was most of its cost. :class:`InProcess` answers the same
 commands (the same arguments, a ``CompletedProcess``-like result with the
 log and any traceback as ``stderr``) with nbgrader's own classes and the
-course's ``nbgrader_config.py``, loaded once: ``NbGraderAPI``'s ``Autograde``
-and ``GenerateFeedback`` converters and the ``CsvExportPlugin``. So the
-callers keep their handling of a failed or locked command
-(:func:`grader.coursedir.nbgrader_on_gradebook`) and the gradebook rows,
-autograded notebooks, feedback pages and ``grades.csv`` are those of the
-command line (``tests/test_grading_at_scale.py`` compares them).
+course's ``nbgrader_config.py``, loaded once: the ``Autograde`` and
+``GenerateFeedback`` converters that ``NbGraderAPI`` runs, and the
+``CsvExportPlugin``. So the callers keep their handling of a failed or locked
+command (:func:`grader.coursedir.nbgrader_on_gradebook`, with the waits of
+:mod:`grader.gradebook_lock`), and the gradebook rows, autograded notebooks,
+feedback pages and ``grades.csv`` are those of the command line
+(``tests/test_grading_at_scale.py`` compares them).
 
-:class:`FeedbackPool` renders the class's feedback pages in ``jobs`` such
-processes at once; they die with the run (:mod:`grader.lifetime`).
+Two differences from ``NbGraderAPI``'s own methods, both about a long-lived
+process: nbgrader's log goes into the result only (as the command's stderr
+did), never to this process's terminal; and an interrupt
+(:class:`grader.lifetime.Interrupted`, ``KeyboardInterrupt``) stops the run
+instead of being reported as one student's failed command.
+
+:func:`generate_feedback` renders the class's feedback pages in ``jobs`` such
+processes at once (:func:`grader.lifetime.worker_pool`: they die with the run).
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import multiprocessing
+import io
+import logging
 import os
-import signal
 import sys
 import traceback
 from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from grader import lifetime
@@ -45,6 +51,7 @@ class Completed:
 
 @contextlib.contextmanager
 def _attributes(target, **values):
+    """Set attributes for the block and restore them however it ends (nbgrader's ``temp_attrs`` does not on error)."""
     saved = {name: getattr(target, name) for name in values}
     for name, value in values.items():
         setattr(target, name, value)
@@ -53,6 +60,37 @@ def _attributes(target, **values):
     finally:
         for name, value in saved.items():
             setattr(target, name, value)
+
+
+def _start(app) -> tuple[bool, str]:
+    """``app.start()`` with its log captured (and only captured): (succeeded, log and traceback).
+
+    nbgrader's ``capture_log`` also lets the log reach the terminal and turns
+    every exception (an interrupt too) into a failure; here a failure is an
+    ``Exception`` or nbgrader's ``sys.exit(1)``, and anything else propagates.
+    As on the command line, the log ends with the error nbgrader logged (its
+    ``NbGraderException`` and exit add no traceback); another exception's
+    traceback follows the log.
+    """
+    from nbgrader.converters import NbGraderException
+
+    buffer = io.StringIO()
+    handler = logging.StreamHandler(buffer)
+    handler.setFormatter(logging.Formatter("[%(levelname)s] %(message)s"))
+    logger = app.log
+    saved_handlers, saved_propagate = logger.handlers[:], logger.propagate
+    logger.handlers, logger.propagate = [handler], False
+    try:
+        app.start()
+        succeeded = True
+    except (NbGraderException, SystemExit):  # nbgrader logged why
+        succeeded = False
+    except Exception:  # noqa: BLE001 - reported as a failed command, as the command line would
+        buffer.write(traceback.format_exc())
+        succeeded = False
+    finally:
+        logger.handlers, logger.propagate = saved_handlers, saved_propagate
+    return succeeded, buffer.getvalue()
 
 
 class InProcess:
@@ -75,35 +113,53 @@ class InProcess:
         self.api = NbGraderAPI(self.coursedir, config=self.config)
 
     def run(self, *arguments: str) -> Completed:
-        """``nbgrader autograde A --student=S [--notebook=N] --force``, ``generate_feedback A [--student=S]
+        """``nbgrader autograde A --student=S [--notebook=N] --force``, ``generate_feedback A --student=S
         --force`` or ``export [--to=FILE]``, answered here."""
         command, rest = arguments[0], arguments[1:]
         options = dict(a[2:].split("=", 1) for a in rest if a.startswith("--") and "=" in a)
         positional = [a for a in rest if not a.startswith("--")]
-        try:
-            if command == "autograde":
-                with _attributes(self.coursedir, notebook_id=options.get("notebook", "*")):
-                    outcome = self.api.autograde(positional[0], options["student"], force=True, create=True)
-            elif command == "generate_feedback":
-                outcome = self.api.generate_feedback(positional[0], options.get("student"), force=True)
-            elif command == "export":
-                outcome = self._export(options.get("to", str(self.course_root / "grades.csv")))
-            else:
-                raise ValueError(f"nbgrader {command} is not answered in process")
-        except Exception:  # noqa: BLE001 - reported as a failed command, as the command line would
-            return Completed(arguments, 1, "", traceback.format_exc())
-        text = (outcome.get("log") or "") + (outcome.get("error") or "")
-        return Completed(arguments, 0 if outcome["success"] else 1, "", text)
+        if command == "autograde":
+            succeeded, log = self._autograde(positional[0], options["student"], options.get("notebook", "*"))
+        elif command == "generate_feedback":
+            succeeded, log = self._generate_feedback(positional[0], options["student"])
+        elif command == "export":
+            succeeded, log = self._export(options.get("to", str(self.course_root / "grades.csv")))
+        else:
+            raise ValueError(f"nbgrader {command} is not answered in process")
+        return Completed(arguments, 0 if succeeded else 1, "", log)
 
-    def _export(self, destination: str) -> dict:
+    def _autograde(self, assignment: str, student: str, notebook: str) -> tuple[bool, str]:
+        from nbgrader.converters import Autograde
+
+        with _attributes(self.coursedir, assignment_id=assignment, student_id=student, notebook_id=notebook):
+            app = Autograde(coursedir=self.coursedir, parent=self.api)
+            app.force, app.create_student = True, True
+            return _start(app)
+
+    def _generate_feedback(self, assignment: str, student: str) -> tuple[bool, str]:
+        from nbgrader.converters import GenerateFeedback
+        from traitlets.config import Config
+
+        template = Config()
+        template.HTMLExporter.template_name = "feedback"  # as NbGraderAPI.generate_feedback sets it
+        with _attributes(self.coursedir, assignment_id=assignment, student_id=student, notebook_id="*"):
+            app = GenerateFeedback(coursedir=self.coursedir, parent=self.api)
+            app.update_config(template)
+            app.force = True
+            return _start(app)
+
+    def _export(self, destination: str) -> tuple[bool, str]:
         from nbgrader.api import Gradebook
         from nbgrader.plugins import CsvExportPlugin
 
-        plugin = CsvExportPlugin(config=self.config)
-        plugin.to = destination
-        with Gradebook(self.coursedir.db_url, self.coursedir.course_id) as gradebook:
-            plugin.export(gradebook)
-        return {"success": True}
+        try:
+            plugin = CsvExportPlugin(config=self.config)
+            plugin.to = destination
+            with Gradebook(self.coursedir.db_url, self.coursedir.course_id) as gradebook:
+                plugin.export(gradebook)
+        except Exception:  # noqa: BLE001 - reported as a failed command, as the command line would
+            return False, traceback.format_exc()
+        return True, ""
 
 
 # -- feedback in parallel -------------------------------------------------------------------------------------
@@ -111,9 +167,7 @@ class InProcess:
 _worker: dict = {}
 
 
-def _start_feedback_worker(parent_pid: int, course_root: str, gradebook_wait: float) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    lifetime.die_with_parent(parent_pid)
+def _load_worker(course_root: str, gradebook_wait: float) -> None:
     _worker.update(nbgrader=InProcess(Path(course_root)), course_root=Path(course_root), wait=gradebook_wait)
 
 
@@ -139,16 +193,13 @@ def generate_feedback(
     """``nbgrader generate_feedback --force`` of ``students`` in ``jobs`` processes at once; {student: return code}.
 
     A student nbgrader never autograded gets no page, as on the command line.
+    A locked gradebook (:class:`grader.gradebook_lock.GradebookLocked`) or an
+    interrupt stops every worker at once and propagates.
     """
     students = [s for s in students if (Path(course_root) / "autograded" / s / assignment).is_dir()]
     if not students:
         return {}
-    pool = ProcessPoolExecutor(
-        max_workers=max(1, min(jobs, len(students))),
-        mp_context=multiprocessing.get_context("spawn"),  # no inherited files (the course lock), no threads
-        initializer=_start_feedback_worker,
-        initargs=(os.getpid(), str(course_root), gradebook_wait),
-    )
+    pool = lifetime.worker_pool(max(1, min(jobs, len(students))), _load_worker, (str(course_root), gradebook_wait))
     try:
         done = dict(pool.map(_feedback_one, [assignment] * len(students), students))
     except BaseException:
