@@ -21,7 +21,9 @@ It measures, in one run, and prints beside each target:
 2. a class of copies of that submission (each with one comment line changed,
    so every submission hash differs) through ``grader.course.autograde``
    with 2 workers, its phases (physics, gradebook, feedback, export) as its
-   summary line reports them; then the physics of a few of them again with 1 worker and with
+   summary line reports them; nbgrader's phases of a few of them again, as
+   commands (a process per student, as before) and through its API (as
+   ``forcelab autograde`` runs them now); then the physics of a few of them again with 1 worker and with
    2, back to back, for the speed-up (``--full``: all), and on a real local
    Dask cluster (``dask scheduler`` + ``dask worker``) with 1 worker, then 2;
 3. control steps per second: bare ``mj_step``, the reference impedance loop
@@ -563,9 +565,9 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
         ("jobs=2, whole autograde (physics, gradebook, feedback, export)", seconds(two["seconds"]),
          per_minute(size, two["seconds"])),
         ("        physics phase (2 local workers)", seconds(p2["physics"]), per_minute(two["graded"], p2["physics"])),
-        ("        gradebook phase (nbgrader autograde per student, serial)", seconds(p2["gradebook"]),
+        ("        gradebook phase (nbgrader's API in this process, serial)", seconds(p2["gradebook"]),
          f"{ratio(p2['gradebook'], size):.2f} s per student"),
-        ("        generate_feedback (whole class, one nbgrader run)", seconds(p2["feedback"]),
+        ("        generate_feedback (nbgrader's API, 2 processes)", seconds(p2["feedback"]),
          f"{ratio(p2['feedback'], size):.2f} s per student"),
         ("        export", seconds(p2["export"]), ""),
         (f"physics phase only, {one['graded']} submissions, jobs=1", seconds(p1["physics"]),
