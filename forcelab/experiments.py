@@ -687,11 +687,11 @@ KINDS = {
 
 
 def make(spec: dict) -> Experiment:
-    """Rebuild an experiment from :meth:`Experiment.spec`."""
-    if spec["kind"] not in KINDS:  # the extensions' experiments (notebooks 09 and 10)
-        from forcelab import estimation_contact
+    """Rebuild an experiment from :meth:`Experiment.spec` (the core lab's or an extension's)."""
+    if spec["kind"] not in KINDS:  # the extensions' experiments (notebooks 07-08, then 09-10)
+        from forcelab import estimation_contact, extensions
 
-        return estimation_contact.make(spec)
+        return extensions.make(spec) if spec["kind"] in extensions.KINDS else estimation_contact.make(spec)
     cls = KINDS[spec["kind"]]
     params = dict(spec.get("params") or {})
     for name in ("gains", "start_offset", "center_offset", "tip_force", "tip_torque"):

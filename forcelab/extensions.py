@@ -53,6 +53,7 @@ class ExtensionExperiment:
     """Base class: subclasses are dataclasses of their parameters."""
 
     kind = "extension"
+    lab_class = ExtensionLab  # what of the student's code ``drive`` is given (in the grader's student process)
     measures_returned = True  # measure() also reads what the student's run function returned
     # The extension controllers solve the task-space inertia every step (the reference: ~0.7 ms a step, about
     # twice the core lab's): the grader's wall-time budget per step is this many times the core lab's.

@@ -127,6 +127,9 @@ class Assignment:
     modules: tuple[StudentModule, ...]  # in dependency order (a module may import the ones before it)
     parts: tuple[Part, ...]
     criteria: tuple[Criterion, ...]  # in rubric order
+    # The assignment whose student modules this one's code imports (the student's own core lab, found beside
+    # the submission in ``../<builds_on>``); its criteria decide the parts listed here whose provider they are.
+    builds_on: str | None = None
 
     # -- derived lists: use these, never a hand-written copy -------------------------------------
     @property
@@ -180,10 +183,17 @@ class Assignment:
         raise KeyError(f"{self.name} has no substitutable part {name!r}")
 
     def module_defining(self, api_name: str) -> str | None:
+        """The student module that defines ``api_name``: this assignment's, else the one it builds on."""
         for module in self.modules:
             if api_name in module.api:
                 return module.name
-        return None
+        return get(self.builds_on).module_defining(api_name) if self.builds_on else None
+
+    def provider_assignment(self, part: Part) -> Assignment:
+        """The assignment whose criterion ``part.provider`` decides the part: this one, or the one it builds on."""
+        if part.provider in self.criterion_names or not self.builds_on:
+            return self
+        return get(self.builds_on)
 
 
 # -- the lab: Lab 7.2, force control and compliance ------------------------------------------------
@@ -298,7 +308,19 @@ LAB07 = Assignment(
 )
 
 # -- the extensions: Lab 7.2's four extensions for advanced students, a second nbgrader assignment ---------------
-# (their criteria come with their check modules: add each here as a Criterion)
+# Their code imports the student's own core lab (``impedance_controller``, ``force_controller``): the core lab's
+# criteria decide whether its compute_jacobian and sensor_wrench_world work, and a failed one is stood in for.
+
+CORE_NOTE = (
+    "Your core lab's {part} (from your lab07 submission, next to this one) failed the core lab's own checks "
+    "or was not found, so this extension was graded with a stand-in, {stand_in}, in its place: a core-lab bug costs "
+    "core-lab points only."
+)
+CORE_MODULES = ("impedance_controller", "force_controller")  # what the extensions import from the core lab
+CORE_MISSING_NOTE = (
+    "This extension imports your core lab's {modules}, which was not found (neither in this folder nor in "
+    "your lab07 submission next to it): hand in your core lab too."
+)
 
 LAB07_EXTENSIONS = Assignment(
     name="lab07_extensions",
@@ -319,8 +341,65 @@ LAB07_EXTENSIONS = Assignment(
             ("contact_forces", "contact_points", "center_of_pressure", "MultiContactController", "run_multi_contact"),
         ),
     ),
-    parts=(),
-    criteria=(),
+    parts=(
+        Part(
+            "compute_jacobian",
+            provider="jacobian",
+            stand_in="code",
+            install_in=CORE_MODULES,
+            note=CORE_NOTE.format(part="compute_jacobian", stand_in="the lab text's Jacobian (mj_jacBody)"),
+        ),
+        Part(
+            "sensor_wrench_world",
+            provider="force_control",
+            stand_in="code",
+            install_in=("impedance_controller",),
+            note=CORE_NOTE.format(part="sensor_wrench_world", stand_in="the lab's sensor conversion (conventions)"),
+        ),
+    ),
+    criteria=(
+        Criterion(
+            "admittance",
+            "Admittance control",
+            25.0,
+            "07_admittance_control.ipynb",
+            loads=("impedance_controller", "admittance_controller"),
+            checks="grader.checks.admittance",
+            selfcheck="forcelab.selfcheck.admittance",
+            substitutable=("compute_jacobian", "sensor_wrench_world"),
+        ),
+        Criterion(
+            "variable_impedance",
+            "Variable impedance",
+            25.0,
+            "08_variable_impedance.ipynb",
+            loads=("impedance_controller", "variable_impedance"),
+            checks="grader.checks.variable_impedance",
+            selfcheck="forcelab.selfcheck.variable_impedance",
+            substitutable=("compute_jacobian", "sensor_wrench_world"),
+        ),
+        Criterion(
+            "sensorless_force",
+            "Sensorless force control",
+            25.0,
+            "09_sensorless_force.ipynb",
+            loads=(*CORE_MODULES, "force_estimation"),
+            checks="grader.checks.sensorless_force",
+            selfcheck="forcelab.selfcheck.sensorless",
+            substitutable=("compute_jacobian", "sensor_wrench_world"),
+        ),
+        Criterion(
+            "multi_contact",
+            "Multi-point contact",
+            25.0,
+            "10_multi_contact.ipynb",
+            loads=(*CORE_MODULES, "multi_contact"),
+            checks="grader.checks.multi_contact",
+            selfcheck="forcelab.selfcheck.multi_contact",
+            substitutable=("compute_jacobian", "sensor_wrench_world"),
+        ),
+    ),
+    builds_on=LAB07.name,
 )
 
 ASSIGNMENTS: dict[str, Assignment] = {LAB07.name: LAB07, LAB07_EXTENSIONS.name: LAB07_EXTENSIONS}
@@ -344,10 +423,13 @@ def register(assignment: Assignment) -> Assignment:
 def assignment_for(folder: str | Path) -> Assignment:
     """The assignment a folder's files belong to: the first (in :data:`ASSIGNMENTS`) with a notebook or module there.
 
+    A folder named after an assignment (nbgrader's ``submitted/<student>/<assignment>``) is that one's.
     A folder holding files of several (``solutions/``, a student's whole course) is the first's: the lab's.
     A notebook path stands for its own name only: ``02_jacobian.ipynb`` is the lab's wherever it is.
     """
     path = Path(folder)
+    if path.name in ASSIGNMENTS and not path.is_file():
+        return ASSIGNMENTS[path.name]
     for assignment in ASSIGNMENTS.values():
         if path.is_file():
             if path.name in assignment.notebook_files:

@@ -7,7 +7,9 @@ forcelab autograde --scheduler tcp://HOST:PORT
 forcelab release                    generate the student version (and solutions/) from the instructor notebooks,
                                     and the student bundle (notebooks + student-side wheel) in bundle/ASSIGNMENT
 forcelab check-release              fail if the committed release or solutions/ differ from a fresh generation
-forcelab validate                   the instructor notebooks must score 100, the blank release 0
+forcelab validate                   the instructor notebooks must score full marks, the blank release 0
+                                    (--assignment lab07_extensions: the extension assignment, here and for
+                                    grade, autograde, release and check-release)
 forcelab example-class [DEST]       the main job: a bundled example class, released, submitted, collected,
                                     autograded through nbgrader, with feedback, exports and the class table
 """
@@ -22,7 +24,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from grader.rubric import CRITERIA, MAX_TOTAL, TITLES
+from forcelab import manifest
 
 SCHEDULER_HELP = (
     "a dask.distributed scheduler (tcp://HOST:PORT): one task per submission on its workers; the gradebook, "
@@ -38,7 +40,7 @@ def cmd_grade(args) -> int:
     from grader import grade, report, submission
 
     try:
-        loaded = submission.load(args.path)
+        loaded = submission.load(args.path, args.assignment)
     except submission.SubmissionError as error:
         _err(f"forcelab grade: {error}")
         return 2
@@ -127,16 +129,18 @@ def _report_failures(result: dict) -> int:
 def print_class_table(course_root: Path, assignment: str) -> None:
     from grader import course
 
-    short = {name: title.split()[0] for name, title in TITLES.items()}  # "Jacobian computation" -> "Jacobian"
-    header = f"{'student':<22}" + "".join(f"{short[n]:>10}" for n in CRITERIA) + f"{'total':>8}"
+    rubric = manifest.get(assignment)
+    criteria = rubric.points
+    short = {name: title.split()[0] for name, title in rubric.titles.items()}  # "Jacobian computation" -> "Jacobian"
+    header = f"{'student':<22}" + "".join(f"{short[n][:9]:>10}" for n in criteria) + f"{'total':>8}"
     print(header)
-    print(f"{'(max)':<22}" + "".join(f"{CRITERIA[n]:>10.0f}" for n in CRITERIA) + f"{MAX_TOTAL:>8.0f}")
+    print(f"{'(max)':<22}" + "".join(f"{criteria[n]:>10.0f}" for n in criteria) + f"{rubric.max_total:>8.0f}")
     print("-" * len(header))
     for row in course.class_table(course_root, assignment):
         if row["total"] is None:
             print(f"{row['student']:<22}  (not graded)")
             continue
-        print(f"{row['student']:<22}" + "".join(f"{row[n]:>10.2f}" for n in CRITERIA) + f"{row['total']:>8.2f}")
+        print(f"{row['student']:<22}" + "".join(f"{row[n]:>10.2f}" for n in criteria) + f"{row['total']:>8.2f}")
 
 
 def cmd_release(args) -> int:
@@ -174,15 +178,16 @@ def cmd_validate(args) -> int:
     from grader import grade, report, submission
 
     course_root = Path(args.course)
+    full = manifest.get(args.assignment).max_total
     ok = True
     for label, folder, expected in (
-        ("instructor source", course_root / "source" / args.assignment, 100.0),
+        ("instructor source", course_root / "source" / args.assignment, full),
         ("blank release", course_root / "release" / args.assignment, 0.0),
     ):
-        result = grade.grade(submission.load(folder))
+        result = grade.grade(submission.load(folder, args.assignment))
         passed = result.total == expected
         ok &= passed
-        print(f"{label}: {result.total:g}/100 (expected {expected:g}) {'ok' if passed else 'FAILED'}")
+        print(f"{label}: {result.total:g}/{full:g} (expected {expected:g}) {'ok' if passed else 'FAILED'}")
         if not passed:
             print(report.rubric_table(result))
     return 0 if ok else 1
@@ -286,11 +291,17 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="run the student's code in this process (benchmarks only: never for real grading)",
     )
+    grade_parser.add_argument(
+        "--assignment",
+        choices=list(manifest.ASSIGNMENTS),
+        help="whose rubric (default: the assignment the submission's files belong to, e.g. lab07_extensions "
+        "for the extension notebooks; the extensions' core lab is found beside them in ../lab07)",
+    )
     grade_parser.set_defaults(run=cmd_grade)
 
     def course_args(sub):
         sub.add_argument("--course", default=str(layout.COURSE_ROOT), help="the nbgrader course directory")
-        sub.add_argument("--assignment", default=layout.ASSIGNMENT)
+        sub.add_argument("--assignment", default=layout.ASSIGNMENT, choices=list(manifest.ASSIGNMENTS))
 
     auto = commands.add_parser("autograde", help="grade a whole class (parallel, resumable)")
     course_args(auto)

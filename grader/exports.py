@@ -8,11 +8,11 @@ import os
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from forcelab import manifest
 from grader import records, storage
 from grader.coursedir import GRADEBOOK_WAIT, nbgrader_on_gradebook, submitted_students
 from grader.layout import ASSIGNMENT
 from grader.records import records_dir
-from grader.rubric import CRITERIA
 
 
 def export_csv(
@@ -68,7 +68,9 @@ def class_table(course_root: Path, assignment: str = ASSIGNMENT) -> list[dict]:
             rows.append({"student": student, "total": None})
             continue
         row = {"student": student}
-        row.update({name: record["grade"]["criteria"][name]["score"] for name in CRITERIA})
+        row.update(
+            {name: record["grade"]["criteria"][name]["score"] for name in manifest.get(assignment).criterion_names}
+        )
         row["total"] = record["grade"]["total"]
         rows.append(row)
     return rows

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import html
+import importlib
 import io
 
 import matplotlib
@@ -20,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from forcelab import plots, tasks  # noqa: E402
+from forcelab import manifest, plots, tasks  # noqa: E402
 from grader import feedback_estimation_contact  # noqa: E402
 from grader.rubric import PART_TITLES, TITLES, CriterionResult  # noqa: E402
 
@@ -78,7 +79,18 @@ def criterion_plots(result: CriterionResult) -> list[dict]:
             )
             out.append({"title": label, "png": _png(figure)})
     out.extend(feedback_estimation_contact.plots_for(result, _png))
+    own = getattr(_check_module(result.name), "feedback_plots", None)  # a check module that draws its own plots
+    if own is not None:
+        out.extend({"title": title, "png": _png(figure)} for title, figure in own(runs))
     return out
+
+
+def _check_module(criterion: str):
+    """The check module the manifest names for ``criterion`` (of whichever assignment has it), or None."""
+    for assignment in manifest.ASSIGNMENTS.values():
+        if criterion in assignment.criterion_names:
+            return importlib.import_module(assignment.criterion(criterion).checks)
+    return None
 
 
 def _title(name: str) -> str:

@@ -19,7 +19,7 @@ from grader import substitutes as substitutes_for
 from grader.rubric import CriterionResult, Grade
 from grader.runner import not_submitted, not_written, run_criterion
 from grader.sandbox import Limits, Sandbox
-from grader.submission import Submission
+from grader.submission import Submission, with_core_lab
 
 # {criterion: the student modules it loads} of the lab (a view of the manifest, for scripts)
 CRITERION_MODULES = {criterion.name: criterion.loads for criterion in manifest.LAB07.criteria}
@@ -79,6 +79,47 @@ def parts_failed(criterion: str, failed_checks: set[str], assignment: manifest.A
     return {part for check in checks_of(criterion, assignment) if check.name in failed_checks for part in check.decides}
 
 
+def _missing_base_modules(
+    submission: Submission, assignment: manifest.Assignment, criterion: manifest.Criterion
+) -> list[str]:
+    """A note when the criterion loads modules of the assignment it builds on that the student's files lack."""
+    if not assignment.builds_on:
+        return []
+    base = manifest.get(assignment.builds_on).module_names
+    missing = [name for name in criterion.loads if name in base and name not in submission.modules]
+    stood_in = {assignment.module_defining(part.name) for part in assignment.parts if part.stand_in == "code"}
+    missing = [name for name in missing if name not in stood_in]
+    if not missing:
+        return []
+    return [manifest.CORE_MISSING_NOTE.format(modules=" and ".join(f"{name}.py" for name in missing))]
+
+
+def core_parts_failed(
+    submission: Submission, assignment: manifest.Assignment, isolated: bool = True, limits: Limits | None = None
+) -> tuple[set[str], dict[str, CriterionResult]]:
+    """The parts from the assignment it builds on (``builds_on``) that fail the checks deciding them there.
+
+    Only the provider's checks that decide one of those parts run (``decides=``; for the core lab's
+    compute_jacobian and sensor_wrench_world: queries at held states, no closed-loop run), on the
+    student's core code found with the submission; a part not found fails them. Returns the failed
+    parts and the providers' results (for the stand-in notes).
+    """
+    borrowed = [part for part in assignment.parts if assignment.provider_assignment(part) is not assignment]
+    failed: set[str] = set()
+    results: dict[str, CriterionResult] = {}
+    for provider in dict.fromkeys(part.provider for part in borrowed):
+        owner = assignment.provider_assignment(next(p for p in borrowed if p.provider == provider))
+        wanted = {part.name for part in borrowed if part.provider == provider}
+        checks = [check for check in checks_of(provider, owner) if set(check.decides) & wanted]
+        criterion = owner.criterion(provider)
+        with Sandbox(submission.modules_for(criterion.loads), {}, limits, isolated) as sandbox:
+            sandbox.submission = submission.core or submission
+            points = sum(check.points for check in checks)
+            results[provider], failed_checks = run_criterion(provider, points, checks, sandbox)
+        failed |= {part for check in checks if check.name in failed_checks for part in check.decides} & wanted
+    return failed, results
+
+
 def grade(
     submission: Submission,
     isolated: bool = True,
@@ -91,17 +132,25 @@ def grade(
     results = {}
     confinement = {}
     failed: set[str] = set()  # the parts that failed the checks deciding them, in the criteria graded so far
+    deciders: dict[str, CriterionResult] = {}  # the results of the criteria that decided a part (for its note)
+    if assignment.builds_on:  # the extensions: the student's core lab, and which of its parts fail
+        submission = with_core_lab(submission)
+        failed, deciders = core_parts_failed(submission, assignment, isolated, limits)
     for name in criteria or assignment.criterion_names:
         criterion = assignment.criterion(name)
         standing_in = [
             part for part in assignment.parts if part.name in criterion.substitutable and part.name in failed
         ]
-        stand_in_notes = [_stand_in_note(part, results) for part in standing_in]
-        notes = stand_in_notes + list(submission.problems)
+        stand_in_notes = [_stand_in_note(part, {**deciders, **results}) for part in standing_in]
+        notes = stand_in_notes + _missing_base_modules(submission, assignment, criterion) + list(submission.problems)
         if progress:
             progress("start", name)
         stand_ins = substitutes_for.for_parts({part.name for part in standing_in}, assignment)
-        with Sandbox(submission.modules_for(criterion.loads), stand_ins, limits, isolated) as sandbox:
+        modules = submission.modules_for(criterion.loads)
+        for part in standing_in:  # a core module not found at all: its stand-ins still go in it
+            if part.stand_in == "code" and assignment.provider_assignment(part) is not assignment:
+                modules.setdefault(assignment.module_defining(part.name), [])
+        with Sandbox(modules, stand_ins, limits, isolated) as sandbox:
             sandbox.submission = submission
             checks = checks_of(name, assignment)
             result, failed_checks = run_criterion(name, criterion.points, checks, sandbox, notes)

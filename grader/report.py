@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import textwrap
 
-from grader.rubric import CRITERIA, TITLES, Grade
+from forcelab import manifest
+from grader.rubric import TITLES, Grade
 
 
 def rubric_table(grade: Grade, details: bool = True, width: int = 100) -> str:
+    rubric = manifest.get(grade.assignment)
     lines = [f"{'criterion':<26}{'score':>8}{'max':>6}", "-" * 40]
-    for name in CRITERIA:
+    for name in rubric.criterion_names:
         result = grade.criteria.get(name)
         if result is None:
             continue
@@ -22,5 +24,5 @@ def rubric_table(grade: Grade, details: bool = True, width: int = 100) -> str:
                 head = f"  {mark}{check.name} ({check.score:g}/{check.max:g}): "
                 lines.extend(textwrap.wrap(head + check.message, width, subsequent_indent="       "))
     lines.append("-" * 40)
-    lines.append(f"{'total':<26}{grade.total:>8.2f}{100:>6}")
+    lines.append(f"{'total':<26}{grade.total:>8.2f}{rubric.max_total:>6.0f}")
     return "\n".join(lines)

@@ -8,8 +8,9 @@ from forcelab import manifest
 
 # The lab text's rubric, from the lab manifest: criterion -> points. All 100 points are scored automatically.
 CRITERIA = manifest.LAB07.points
-TITLES = manifest.LAB07.titles
 MAX_TOTAL = manifest.LAB07.max_total
+# Every criterion's title, of every assignment (criterion names are unique across assignments)
+TITLES = {name: title for assignment in manifest.ASSIGNMENTS.values() for name, title in assignment.titles.items()}
 
 # A part of a criterion graded in another notebook's autograder cell (``autograder_<part>``): its checks
 # (those whose ``part`` names it) are scored there, the criterion's other checks in ``autograder_<criterion>``.

@@ -33,6 +33,7 @@ class Submission:
     answers_problem: str | None = None  # why ``answers`` is None
     problems: list[str] = dataclasses.field(default_factory=list)  # unreadable files and the like
     assignment: str = manifest.DEFAULT  # the manifest's assignment these files belong to
+    core: Submission | None = None  # the student's core lab this one builds on (the manifest's ``builds_on``)
 
     def modules_for(self, names) -> dict[str, list[str]]:
         return {name: self.modules[name] for name in names if name in self.modules}
@@ -42,9 +43,10 @@ class SubmissionError(ValueError):
     """Nothing gradable at that path."""
 
 
-def load(path: str | Path) -> Submission:
+def load(path: str | Path, assignment: str | None = None) -> Submission:
+    """The submission at ``path``, as files of ``assignment`` (default: the manifest's guess from its files)."""
     path = Path(path)
-    lab = manifest.assignment_for(path)
+    lab = manifest.get(assignment) if assignment else manifest.assignment_for(path)
     if path.is_file() and path.suffix == ".ipynb":
         return _from_notebooks(path, [path], lab)
     if path.is_dir():
@@ -70,6 +72,35 @@ def load(path: str | Path) -> Submission:
             f"and none of its code files ({', '.join(m + '.py' for m in lab.module_names)})"
         )
     raise SubmissionError(f"{path} is neither a notebook nor a folder")
+
+
+def with_core_lab(submission: Submission) -> Submission:
+    """A submission of an assignment that builds on another (the extensions on the core lab), with that code added.
+
+    The student's core lab is looked for in the submission's own folder (code files beside the extension
+    modules, as in ``solutions/``), then beside it (``../lab07``, as nbgrader lays out a student's
+    assignments). Its modules the submission does not carry itself are added to ``modules``; nothing is
+    added when none is found (the grader then stands in for the core parts the extensions need).
+    """
+    builds_on = manifest.get(submission.assignment).builds_on
+    if builds_on is None or submission.core is not None:
+        return submission
+    folder = submission.path if submission.path.is_dir() else submission.path.parent
+    for candidate in (folder, folder.parent / builds_on):
+        if not candidate.is_dir():
+            continue
+        try:
+            core = load(candidate, builds_on)
+        except SubmissionError:
+            continue
+        if core.modules:
+            submission.core = core
+            submission.modules = {
+                **{m: c for m, c in core.modules.items() if m not in submission.modules},
+                **submission.modules,
+            }
+            break
+    return submission
 
 
 def _from_notebooks(root: Path, notebooks: list[Path], lab: manifest.Assignment) -> Submission:

@@ -24,7 +24,36 @@ def compute_jacobian(model, data, body_id):
 """
 
 
-CODE = {"compute_jacobian": COMPUTE_JACOBIAN}  # the stand-ins sent as code (``stand_in="code"`` in the manifest)
+# The lab's sensor conversion (the measured facts of its conventions: the wrench the probe applies on the
+# environment, world axes, the weight below the sensor removed, torque about the end_effector origin). It
+# stands in for a student's core sensor_wrench_world that failed its checks when an extension is graded.
+SENSOR_WRENCH_WORLD = """
+import mujoco as _mujoco
+import numpy as _np
+
+
+def sensor_wrench_world(model, data, sensor_id, ee_body_id):
+    site = model.sensor_objid[sensor_id]
+    probe = model.site_bodyid[site]
+    R = data.site_xmat[site].reshape(3, 3)
+    p_site = data.site_xpos[site]
+    weight = model.body_subtreemass[probe] * model.opt.gravity
+    adr = model.sensor_adr[sensor_id]
+    force = R @ data.sensordata[adr : adr + 3] + weight
+    torque_site = _np.cross(data.subtree_com[probe] - p_site, weight)
+    for i in range(model.nsensor):
+        if model.sensor_type[i] == _mujoco.mjtSensor.mjSENS_TORQUE and model.sensor_objid[i] == site:
+            adr = model.sensor_adr[i]
+            torque_site = torque_site + R @ data.sensordata[adr : adr + 3]
+    torque_tip = torque_site - _np.cross(data.xpos[ee_body_id] - p_site, force)
+    return _np.concatenate([force, torque_tip])
+"""
+
+
+CODE = {
+    "compute_jacobian": COMPUTE_JACOBIAN,
+    "sensor_wrench_world": SENSOR_WRENCH_WORLD,
+}  # the stand-ins sent as code (``stand_in="code"`` in the manifest)
 
 
 def for_parts(parts, assignment: manifest.Assignment = manifest.LAB07) -> dict:

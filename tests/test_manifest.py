@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 import pytest
-from bank import variants
+from bank import extension_variants, extensions_ii, variants
 
 from forcelab import export, manifest
 from grader import grade, submission, substitutes
@@ -72,12 +72,21 @@ def test_an_assignment_is_consistent_with_itself(name):
         assert set(criterion.substitutable) <= parts, (
             f"{name}/{criterion.name} may substitute {set(criterion.substitutable) - parts}, which no Part declares"
         )
+    base = manifest.get(assignment.builds_on) if assignment.builds_on else None
+    if base is not None:
+        assert base.builds_on is None, f"{name} builds on {base.name}, which builds on another: one level only"
+        modules |= set(base.module_names)  # the student's core modules it imports (and stands in for)
     for part in assignment.parts:
-        assert part.provider in criteria, f"{name}: the part {part.name} names the unknown provider {part.provider}"
+        provider = assignment.provider_assignment(part)
+        assert part.provider in provider.criterion_names, (
+            f"{name}: the part {part.name} names the unknown provider {part.provider}"
+        )
         assert set(part.install_in) <= modules, f"{name}: {part.name} is installed in {set(part.install_in) - modules}"
         assert assignment.module_defining(part.name) in part.install_in, (
             f"{name}: {part.name} must be installed at least in the module that defines it"
         )
+        if provider is not assignment:  # decided by the core lab's checks before any of this assignment's
+            continue
         users = [c.name for c in assignment.criteria if part.name in c.substitutable]
         before = criteria.index(part.provider)
         late = [user for user in users if criteria.index(user) <= before]
@@ -115,7 +124,12 @@ def test_a_criterion_has_a_check_module_whose_points_add_up(ids):
     )
     names = [check.name for check in checks]
     assert len(set(names)) == len(names), f"{criterion.checks}: two checks share a name"
-    declared = {p.name for p in assignment.parts if p.provider == criterion.name}
+    declared = {  # the parts it decides, for its own assignment or one that builds on it
+        p.name
+        for a in manifest.ASSIGNMENTS.values()
+        for p in a.parts
+        if p.provider == criterion.name and a.provider_assignment(p) is assignment
+    }
     decided = {part for check in checks for part in check.decides}
     assert decided <= declared, f"{criterion.checks}: checks decide {decided - declared}, not parts it provides"
     assert declared <= decided, f"{criterion.checks}: no check decides {declared - decided} (check(..., decides=))"
@@ -156,8 +170,13 @@ def test_a_criterions_autograder_cell_carries_its_points(ids, folder):
 
 @pytest.mark.parametrize("ids", CRITERIA, ids=lambda ids: f"{ids[0]}/{ids[1]}")
 def test_a_criterion_has_a_bank_bug_aimed_at_it(ids):
-    aimed = [v.name for v in variants.VARIANTS.values() if v.criterion == ids[1]]
-    assert aimed, f"no bug in tests/bank/variants.py aims at {ids[1]} (add a Variant with criterion={ids[1]!r})"
+    bugs = [
+        *variants.VARIANTS.values(),
+        *extension_variants.BUGS,
+        *(v for v in extensions_ii.VARIANTS if not v.correct),
+    ]
+    aimed = [v.name for v in bugs if v.criterion == ids[1]]
+    assert aimed, f"no bug in tests/bank/ aims at {ids[1]} (add a Variant with criterion={ids[1]!r})"
 
 
 @pytest.fixture(scope="module")

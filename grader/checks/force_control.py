@@ -55,6 +55,8 @@ CHECKS: list = []
 BIAS = 1.5  # [N] unmodelled load in every regulation run
 FORCE_TOLERANCE = 0.25  # [N] steady-state error allowed
 DECIDES = ("ForceController",)  # a failed check here grades surface following with the reference ForceController
+# a failed sensor_wrench_world check also grades the extensions (lab07_extensions) with the lab's conversion
+SENSOR_DECIDES = (*DECIDES, "sensor_wrench_world")
 SENSING = "force_sensing"  # the part of this criterion graded in notebook 01's cell
 TILTED_START = (0.0, 0.0, 0.0, 0.0, 0.05, 0.08, 0.05)  # [rad] joint offsets: the tool starts ~0.11 rad tilted
 ORIENTATION_LIMIT = 20e-3  # [rad] orientation error allowed from first contact on
@@ -263,7 +265,7 @@ def _wrench_readings(ctx) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]
     return out
 
 
-@check("sensor_wrench_world: force in world axes, weight removed", 2.5, CHECKS, decides=DECIDES, part=SENSING)
+@check("sensor_wrench_world: force in world axes, weight removed", 2.5, CHECKS, decides=SENSOR_DECIDES, part=SENSING)
 def wrench_force(ctx) -> Outcome:
     """The force part at four held states (a push, two presses, a tilted tool pushed sideways).
 
@@ -296,7 +298,7 @@ def wrench_force(ctx) -> Outcome:
     )
 
 
-@check("sensor_wrench_world: torque about the tip", 1.5, CHECKS, part=SENSING)
+@check("sensor_wrench_world: torque about the tip", 1.5, CHECKS, decides=("sensor_wrench_world",), part=SENSING)
 def wrench_torque(ctx) -> Outcome:
     """The torque part: about the tip centre (the end_effector origin), world axes, the weight's moment removed.
 
