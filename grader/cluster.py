@@ -45,8 +45,9 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from urllib.parse import urlparse
 
+from forcelab import manifest
 from grader import layout
-from grader.rubric import CRITERIA, Grade, not_graded
+from grader.rubric import nothing_graded
 
 # Light imports only above: `forcelab autograde --scheduler` checks the address before it loads the grader.
 CRITERION_BUDGET = 180.0  # [s] grader.sandbox.Limits.criterion_budget (tests/test_grading_at_scale.py checks)
@@ -56,7 +57,7 @@ WORKERS_SECONDS = 30.0  # [s] to wait for the scheduler's first worker
 RETRIES = 2  # a task whose grading subprocess failed (not a student's fault) is tried this many more times
 # [s] a whole submission's grading, beyond which its subprocess is killed: each criterion may use its budget,
 # and the checks under way at the budget's end may finish; the reference takes ~20 s.
-SUBMISSION_SECONDS = len(CRITERIA) * (CRITERION_BUDGET + 60.0)
+SUBMISSION_SECONDS = max(len(a.criteria) for a in manifest.ASSIGNMENTS.values()) * (CRITERION_BUDGET + 60.0)
 STARTUP_SECONDS = 60.0  # [s] the grading subprocess's start-up (imports) on a slow node
 FINGERPRINT_PACKAGES = ("grader", "forcelab")  # their code decides the grades: it must be the same everywhere
 FINGERPRINT_FILES = ("assets",)
@@ -221,7 +222,7 @@ def grade_task(student: str, assignment: str, files: dict[str, bytes], seconds: 
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(process.pid, 9)
             process.communicate()
-            return _timed_out_record(folder, seconds)
+            return _timed_out_record(folder, seconds, assignment)
         if process.returncode != 0 or not output.exists():
             tail = stderr.decode(errors="replace").strip().splitlines()[-5:]
             raise RuntimeError(f"the grading subprocess exited with {process.returncode}: {' / '.join(tail)}")
@@ -230,7 +231,8 @@ def grade_task(student: str, assignment: str, files: dict[str, bytes], seconds: 
         return record
 
 
-def _timed_out_record(folder: Path, seconds: float) -> dict:
+def _timed_out_record(folder: Path, seconds: float, assignment: str = manifest.DEFAULT) -> dict:
+    """The record of a submission whose grading was stopped: every criterion of its assignment at 0, with why."""
     from grader import records
 
     reason = f"grading this submission took longer than {seconds:g} s and was stopped; tell your instructor"
@@ -241,7 +243,7 @@ def _timed_out_record(folder: Path, seconds: float) -> dict:
         "worker_folder": str(folder),
         "error": reason,
         "plots": {},
-        "grade": Grade({name: not_graded(name, reason) for name in CRITERIA}).as_dict(),
+        "grade": nothing_graded(reason, assignment).as_dict(),
         "seconds_total": seconds,
     }
 

@@ -283,3 +283,15 @@ def test_the_clusters_time_limit_allows_every_criterion_its_budget():
 
     assert cluster_module.CRITERION_BUDGET == Limits.criterion_budget
     assert cluster_module.SUBMISSION_SECONDS > len(CRITERIA) * Limits.criterion_budget
+
+
+@pytest.mark.parametrize("assignment", ["lab07", "lab07_extensions"])
+def test_a_submission_stopped_on_the_cluster_loses_every_criterion_of_its_own_assignment(tmp_path, assignment):
+    from forcelab import manifest
+
+    (tmp_path / "01.ipynb").write_text("{}")
+    record = cluster_module._timed_out_record(tmp_path, 5.0, assignment)
+    grade = record["grade"]
+    assert sorted(grade["criteria"]) == sorted(manifest.get(assignment).criterion_names), grade
+    assert all(criterion["score"] == 0 for criterion in grade["criteria"].values())
+    assert "longer than 5 s" in record["error"]
