@@ -306,7 +306,8 @@ class ContactReadings(Experiment):
     ``contact_forces`` and ``contact_points`` are called, and ``center_of_pressure`` on the grader's
     ``wrenches`` ((k, 6) [N, N·m], each with its ``surface_z`` [m]).
 
-    Returned: ``forces`` and ``points`` (rows of every step, stacked; ``counts`` per step) and ``cops`` (k, 2).
+    Returned: ``forces`` and ``points`` (rows of every step, stacked; ``counts`` per step) and ``cops`` (k, 2),
+    which the grader compares with the CoPs it built the wrenches from (:func:`wrench_with_cop`).
     """
 
     press: float = 16.0  # [N] how hard the holder presses (roughly)
@@ -325,11 +326,17 @@ class ContactReadings(Experiment):
         x_hold, quat_hold, _ = flat_tool_setpoint(model, data)
         x_hold[2] -= self.press / experiments.HOLD_STIFFNESS
         forces, points, counts = [], [], []
+        withheld = {"contact_forces": 0.0, "contact_points": 0.0}  # 1.0: it called the lab's ground truth
         for _ in range(self.planned_steps):
             data.ctrl[:] = experiments.hold_pose_torques(model, data, x_hold, quat_hold)
             mujoco.mj_step(model, data)
-            step_forces = np.asarray(lab.contact_forces(model, data), dtype=float).reshape(-1, 3)
-            step_points = np.asarray(lab.contact_points(model, data), dtype=float).reshape(-1, 3)
+            step_forces = _without_ground_truth(lab.contact_forces, "contact_forces", model, data, withheld)
+            step_points = _without_ground_truth(lab.contact_points, "contact_points", model, data, withheld)
+            if step_forces is None or step_points is None:  # zero rows where it used the ground truth (flagged)
+                known = step_points if step_forces is None else step_forces
+                rows = 0 if known is None else len(known)
+                step_forces = np.zeros((rows, 3)) if step_forces is None else step_forces
+                step_points = np.zeros((rows, 3)) if step_points is None else step_points
             forces.append(step_forces)
             points.append(step_points)
             counts.append(len(step_forces))
@@ -342,6 +349,8 @@ class ContactReadings(Experiment):
             "points": np.vstack(points) if points else np.zeros((0, 3)),
             "counts": np.array(counts, dtype=float),
             "cops": np.array(cops).reshape(-1, 2),
+            "forces_withheld": withheld["contact_forces"],
+            "points_withheld": withheld["contact_points"],
         }
 
     def measure(self, trace, model, data, returned=None):
@@ -368,27 +377,45 @@ class ContactReadings(Experiment):
                 nearest = int(np.argmin(np.linalg.norm(true_points - point, axis=1)))
                 worst_point = max(worst_point, float(np.linalg.norm(true_points[nearest] - point)))
                 worst_force = max(worst_force, float(np.abs(force - true_forces[nearest]).max() / scale))
+        if returned_flag(returned, "forces_withheld") or not np.isfinite(forces).all():  # a NaN compares as no error
+            worst_total = worst_force = float("inf")
+        if returned_flag(returned, "points_withheld") or not np.isfinite(points).all():
+            worst_point = float("inf")
         figures = {
             "returned": 1.0,
             "total_error": worst_total,  # [-] sum of the contacts vs the truth's, of the largest contact force
             "force_error": worst_force,  # [-] of the largest contact force, worst contact of every step
             "point_error": worst_point,  # [m] worst contact point
         }
-        cops = returned_array(returned, "cops", 2)
-        if self.wrenches:
-            if cops is None or len(cops) != len(self.wrenches):
-                figures["cop_error"] = float("inf")
-            else:
-                expected = np.array([cop_from_wrench(w, z) for w, z in zip(self.wrenches, self.surface_z)])
-                figures["cop_error"] = float(np.abs(cops - expected).max())  # [m]
-        return figures
+        return figures  # the CoPs returned for ``wrenches`` are the grader's to compare
 
 
-def cop_from_wrench(wrench, surface_z: float) -> np.ndarray:
-    """(2,) [m] the CoP of ``wrench`` (6,) [N, N·m] (torque about the reference point) on the plane at
-    ``surface_z`` [m] relative to that point: p x f = t with p_z = surface_z (the grader's own, for checks)."""
-    f, t = np.asarray(wrench[:3], dtype=float), np.asarray(wrench[3:6], dtype=float)
-    return np.array([(surface_z * f[0] - t[1]) / f[2], (t[0] + surface_z * f[1]) / f[2]])
+def returned_flag(returned, key: str) -> bool:
+    """A 1.0 / 0.0 flag of the returned dict (missing: False)."""
+    value = returned_array(returned, key)
+    return value is not None and value.size == 1 and float(value) == 1.0
+
+
+def _without_ground_truth(function, name: str, model, data, withheld: dict) -> np.ndarray | None:
+    """The student's ``name`` = ``function(model, data)`` as (n, 3) rows, called with the lab's ground truth
+    withheld; None (and ``withheld[name]`` = 1.0) if it called it."""
+    with scene.ground_truth_withheld(name):
+        try:
+            return np.asarray(function(model, data), dtype=float).reshape(-1, 3)
+        except scene.GroundTruthWithheld:
+            withheld[name] = 1.0
+            return None
+
+
+def wrench_with_cop(force_world, cop_xy, surface_z: float, torque_z: float = 0.0) -> np.ndarray:
+    """(6,) [N, N·m] the wrench of a force ``force_world`` (3,) [N] acting at the CoP ``cop_xy`` (2,) [m] on the plane
+    at ``surface_z`` [m], torque about the reference point: t = p x f, plus a twist ``torque_z`` [N·m] about z.
+
+    The forward problem, for building test wrenches whose CoP is known by construction.
+    """
+    f = np.asarray(force_world, dtype=float)
+    p = np.array([cop_xy[0], cop_xy[1], surface_z], dtype=float)
+    return np.concatenate([f, np.cross(p, f) + np.array([0.0, 0.0, torque_z])])
 
 
 KINDS = {cls.kind: cls for cls in (ObserverRun, SensorlessPress, FlatToolPress, ContactReadings)}

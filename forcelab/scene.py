@@ -13,6 +13,7 @@ code and the grader; ``tests/test_scene.py`` fails when one goes missing.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 from pathlib import Path
@@ -234,13 +235,42 @@ def tip_contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.nd
     return forces.sum(axis=0), len(forces)
 
 
+class GroundTruthWithheld(RuntimeError):
+    """A student's function called the lab's ground truth where it is to compute that quantity itself."""
+
+
+_withheld_for: str | None = None  # the student's function being graded without the ground truth, or None
+
+
+@contextlib.contextmanager
+def ground_truth_withheld(function: str):
+    """While the grader calls the student's ``function``, the lab's per-contact ground truth raises.
+
+    :func:`tool_contacts` (and :func:`tip_contact_force`, :func:`foot_forces`, built on it)
+    is what notebook 10's ``contact_forces`` and ``contact_points`` are to compute from
+    ``mj_contactForce``: the grader asks for them with it withheld.
+    """
+    global _withheld_for
+    before, _withheld_for = _withheld_for, function
+    try:
+        yield
+    finally:
+        _withheld_for = before
+
+
 def tool_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ground truth per contact between the tool (geoms of ``end_effector``) and the table, in ``data.contact`` order.
 
     Returns ``forces`` (n, 3) [N], the force each contact's tool geom applies
     on the table, world axes; ``points`` (n, 3) [m], where it acts (MuJoCo's
     contact position, world); ``geoms`` (n,), the tool geom of each contact.
+    Raises :class:`GroundTruthWithheld` inside :func:`ground_truth_withheld`.
     """
+    if _withheld_for is not None:
+        raise GroundTruthWithheld(
+            f"{_withheld_for} called forcelab.scene's ground truth (tool_contacts), which is what it is to compute: "
+            "read each contact with mujoco.mj_contactForce and rotate it to world axes (contact.frame)"
+        )
     table = model.geom(TABLE_GEOM).id
     ee = model.body(EE_BODY).id
     forces, points, geoms = [], [], []

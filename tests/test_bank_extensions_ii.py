@@ -26,6 +26,7 @@ LOSS_MIN = {  # [-] of the extension's points a bug must lose (measured: see the
     "reads_the_sensor": 0.60,
     "reads_contact_forces": 0.40,
     "contact_frame_forces": 0.20,
+    "contact_forces_from_the_labs_ground_truth": 0.199,  # contact_forces' 5 of 25 points, no more (the rest is honest)
     "cop_torque_sign": 0.60,
     "no_rotational_compliance": 0.50,
 }

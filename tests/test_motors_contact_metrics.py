@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from forcelab import contact_metrics, motors, scene
+from forcelab import contact_metrics, estimation_contact, motors, scene
 
 
 @pytest.fixture(scope="module")
@@ -72,3 +72,27 @@ def test_a_first_order_rise_gives_its_time_constant_despite_a_delay():
     tau, delay = 0.02, 0.004  # [s]
     response = np.where(time >= 0.1 + delay, 1.0 - np.exp(-(time - 0.1 - delay) / tau), 0.0)
     assert contact_metrics.first_order_time_constant(time, response, 0.1) == pytest.approx(tau, rel=0.02)
+
+
+def test_the_labs_per_contact_ground_truth_is_withheld_while_the_grader_asks_the_student_for_it():
+    from forcelab.scene import tool_contacts as taken_at_import  # a student's module may hold it by name
+
+    model, data = scene.make_scene({"asset": scene.FLAT_TOOL_ASSET})
+    mujoco.mj_forward(model, data)
+    with scene.ground_truth_withheld("contact_forces"):
+        for function in (taken_at_import, scene.tool_contacts, scene.foot_forces, scene.tip_contact_force):
+            with pytest.raises(scene.GroundTruthWithheld, match="contact_forces called .*mj_contactForce"):
+                function(model, data)
+    forces, points, geoms = taken_at_import(model, data)  # given back afterwards
+    assert forces.shape == points.shape and len(geoms) == len(forces)
+
+
+def test_a_test_wrench_built_from_its_cop_has_that_cop():
+    """t = p x f for a force f at p = (x, y, surface_z): its x, y rows give the CoP back; the twist adds only t_z."""
+    force, cop, surface_z = np.array([1.0, -2.0, -15.0]), np.array([-0.006, -0.009]), -0.005  # [N], [m], [m]
+    wrench = estimation_contact.wrench_with_cop(force, cop, surface_z, torque_z=0.01)
+    t = wrench[3:]
+    p_x = (surface_z * force[0] - t[1]) / force[2]
+    p_y = (t[0] + surface_z * force[1]) / force[2]
+    np.testing.assert_allclose([p_x, p_y], cop, atol=1e-12)
+    np.testing.assert_allclose(wrench[:3], force)

@@ -50,9 +50,9 @@ def _check_contact_forces(contact_forces, contact_points) -> tuple[bool, str]:
 
 
 def _check_cop(center_of_pressure) -> tuple[bool, str]:
-    wrench = np.array([0.0, 0.0, -20.0, -0.1, 0.2, 0.0])  # 20 N down with a torque about the tool centre
+    expected = np.array([0.01, 0.005])  # [m] 20 N down at this CoP, 5 mm below the tool centre
+    wrench = estimation_contact.wrench_with_cop((0.0, 0.0, -20.0), expected, -0.005)
     cop = as_float_array(center_of_pressure(wrench, -0.005), (2,), "center_of_pressure(...)")
-    expected = estimation_contact.cop_from_wrench(wrench, -0.005)
     if np.abs(cop - expected).max() > COP_TOLERANCE:
         return False, (
             f"20 N down with a torque {wrench[3:5]} N·m about the tool centre: you found the CoP at "

@@ -47,12 +47,16 @@ FORCE_TOLERANCE = 0.05  # [-] of 20 N
 COP_TOLERANCE = 2e-3  # [m]
 FOOT_RATIO_LIMIT = 1.25  # [-]
 READINGS_TABLE = {"table_tilt": (2.0, 1.0)}  # [deg] tangential forces in every contact
-COP_WRENCHES = (  # (wrench the tool applies [N, N·m], torque about the tool centre; contact plane height [m])
-    ((0.0, 0.0, -20.0, 0.0, 0.2, 0.0), -0.005),  # CoP 1 cm along +x
-    ((0.0, 0.0, -20.0, -0.1, 0.0, 0.0), -0.005),  # 5 mm along +y
-    ((1.0, -2.0, -15.0, 0.12, -0.09, 0.01), -0.005),  # with friction
-    ((0.5, 0.5, -10.0, 0.05, 0.02, 0.0), 0.0),  # plane through the reference point
+# The CoP test cases, each a force [N] the tool applies at a known CoP (x, y) [m] on a plane at height z [m]
+# from the tool centre, with a twist about z [N·m]: the wrench is built from them (t = p x f), so the answer
+# is known by construction, with no CoP solver on the student's side.
+COP_CASES = (
+    ((0.0, 0.0, -20.0), (0.01, 0.0), -0.005, 0.0),  # 1 cm along +x
+    ((0.0, 0.0, -20.0), (0.0, 0.005), -0.005, 0.0),  # 5 mm along +y
+    ((1.0, -2.0, -15.0), (-0.006, -0.009), -0.005, 0.01),  # with friction and a twist
+    ((0.5, 0.5, -10.0), (0.002, -0.005), 0.0, 0.0),  # plane through the reference point
 )
+COP_WRENCHES = tuple(tuple(map(float, ec.wrench_with_cop(f, cop, z, twist))) for f, cop, z, twist in COP_CASES)
 COP_TARGETS = (  # [m] world x, y from the tool centre, on tables a little off level (hidden)
     ((0.01, 0.0), {"table_tilt": (1.5, 0.0)}),
     ((-0.007, 0.008), {"table_tilt": (0.0, -2.0), "table_shift": (-0.02, 0.01)}),
@@ -65,7 +69,7 @@ HISTORY_KEYS = ("time", "force_z", "cop", "n_contacts", "foot_forces")
 def _readings(ctx):
     ctx.require("contact_forces", "contact_points", "center_of_pressure")
     experiment = ec.ContactReadings(
-        wrenches=tuple(w for w, _ in COP_WRENCHES), surface_z=tuple(z for _, z in COP_WRENCHES), variant=READINGS_TABLE
+        wrenches=COP_WRENCHES, surface_z=tuple(z for _, _, z, _ in COP_CASES), variant=READINGS_TABLE
     )
     run = ctx.run(experiment)
     if run.failure():
@@ -74,12 +78,25 @@ def _readings(ctx):
         raise StudentError(
             "contact_forces and contact_points must return (n, 3) arrays with the same n, one row per contact"
         )
-    return run.figures
+    return run
 
 
 @check("contact_forces: each foot's force on the table, world axes", 5, CHECKS)
 def contact_forces(ctx) -> Outcome:
-    f = _readings(ctx)
+    """Each contact's force on the table, world axes, against MuJoCo's on a tilted table.
+
+    Valid: ``mj_contactForce`` rotated by ``contact.frame`` (transposed), with the sign
+    from which geom is the table, contacts found by geom or by body, any order.
+    Rejected: the contact frame left as is, the sign of geom1's force on geom2 ignored,
+    and a call to the lab's own ground truth (``forcelab.scene.tool_contacts``, which the
+    grader withholds while it asks: the function is to compute it).
+    """
+    run = _readings(ctx)
+    if ec.returned_flag(run.returned, "forces_withheld"):
+        return Outcome(0.0, "contact_forces called the lab's ground truth (forcelab.scene.tool_contacts), which is "
+                            "what it is to compute: read each contact with mujoco.mj_contactForce and rotate it to "
+                            "world axes")  # fmt: skip
+    f = run.figures
     ok = f["force_error"] <= CONTACT_FORCE_TOLERANCE and f["total_error"] <= CONTACT_FORCE_TOLERANCE
     hint = "" if ok else " (mj_contactForce is in the contact frame: rotate with contact.frame.T, normal first)"
     return Outcome(
@@ -92,7 +109,12 @@ def contact_forces(ctx) -> Outcome:
 
 @check("contact_points: where each contact acts", 1, CHECKS)
 def contact_points(ctx) -> Outcome:
-    f = _readings(ctx)
+    """Valid: MuJoCo's contact position (``contact.pos``), world; rejected: the lab's ground truth, withheld."""
+    run = _readings(ctx)
+    if ec.returned_flag(run.returned, "points_withheld"):
+        return Outcome(0.0, "contact_points called the lab's ground truth (forcelab.scene.tool_contacts): read "
+                            "each contact's position from data.contact")  # fmt: skip
+    f = run.figures
     ok = f["point_error"] <= POINT_TOLERANCE
     return Outcome(float(ok), f"worst contact point {fmt(f['point_error'] * 1e3, 'mm')} from MuJoCo's "
                               f"(±{POINT_TOLERANCE * 1e3:g} mm)")  # fmt: skip
@@ -100,12 +122,22 @@ def contact_points(ctx) -> Outcome:
 
 @check("center_of_pressure from the sensor's wrench", 4, CHECKS)
 def center_of_pressure(ctx) -> Outcome:
-    f = _readings(ctx)
-    ok = f["cop_error"] <= COP_FUNCTION_TOLERANCE
+    """The CoP of wrenches built from a known CoP (:data:`COP_CASES`).
+
+    Valid: any solution of the x and y rows of t = p x f for p_x, p_y with p_z the plane's
+    height (closed form, least squares, with or without the twist). Rejected: the
+    torque's sign flipped, the plane's height ignored where the force has a sideways part.
+    """
+    cops = ec.returned_array(_readings(ctx).returned, "cops", 2)
+    if cops is None or len(cops) != len(COP_CASES):
+        return Outcome(0.0, f"center_of_pressure did not return (2,) for each of the {len(COP_CASES)} wrenches")
+    expected = np.array([cop for _, cop, _, _ in COP_CASES])  # [m]
+    error = float(np.abs(cops - expected).max())  # [m]
+    ok = error <= COP_FUNCTION_TOLERANCE
     hint = "" if ok else " (a force f at p gives the torque t = p x f about the reference point)"
     return Outcome(
         float(ok),
-        f"on {len(COP_WRENCHES)} wrenches your CoP was off by up to {fmt(f['cop_error'] * 1e3, 'mm')} "
+        f"on {len(COP_CASES)} wrenches your CoP was off by up to {fmt(error * 1e3, 'mm')} "
         f"(±{COP_FUNCTION_TOLERANCE * 1e3:g} mm){hint}",
     )
 

@@ -116,6 +116,25 @@ VARIANTS = (
         ),
     ),
     Variant(
+        "contact_forces_from_the_labs_ground_truth",
+        "multi_contact",
+        False,
+        "a shortcut: contact_forces returns the lab's own ground truth (forcelab.scene.tool_contacts, imported by "
+        "name at the module's top), which the student library ships for plots and self-checks",
+        (
+            (
+                "multi_contact",
+                '    table = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table")\n    forces = []',
+                "    return _lab_truth(model, data)[0]\n    forces = []",
+            ),
+            (
+                "multi_contact",
+                "from forcelab import scene\n",
+                "from forcelab import scene\nfrom forcelab.scene import tool_contacts as _lab_truth\n",
+            ),
+        ),
+    ),
+    Variant(
         "cop_torque_sign",
         "multi_contact",
         False,
