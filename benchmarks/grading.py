@@ -868,7 +868,7 @@ def surface_following_seconds(loaded, remote: bool, isolated: bool) -> dict:
         "score": result.score,
         "ref_calls": calls[0],
         "handle_seconds": handling[0],  # the grader's reference answering the calls (mirror steps included)
-        "steps": sum(len(run.trace) for run in result.figures.values()),
+        "steps": sum(len(run.trace) for run in result.runs.values()),
     }
 
 

@@ -19,10 +19,8 @@ import matplotlib
 matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
-from forcelab import manifest, plots, tasks  # noqa: E402
-from grader import feedback_estimation_contact  # noqa: E402
+from forcelab import manifest  # noqa: E402
 from grader.rubric import PART_TITLES, TITLES, CriterionResult  # noqa: E402
 
 
@@ -34,55 +32,15 @@ def _png(figure) -> str:
 
 
 def criterion_plots(result: CriterionResult) -> list[dict]:
-    """[{"title", "png"}] for the runs a criterion kept (base64 PNG)."""
-    out = []
-    runs = result.figures
-    if result.name == "impedance" and {"step4_soft", "step4_stiff"} <= set(runs):
-        figure, ax = plt.subplots(figsize=(7, 3), layout="constrained")
-        plots.compare_runs(
-            {"K = 200 N/m": runs["step4_soft"].trace, "K = 2000 N/m": runs["step4_stiff"].trace},
-            ax=ax,
-            title="Step 4: your contact force, compliant vs stiff",
-        )
-        out.append({"title": "Step 4 contact force", "png": _png(figure)})
-    if result.name == "force_control" and "regulation_10N" in runs:
-        run = runs["regulation_10N"]
-        figure, ax = plt.subplots(figsize=(7, 3), layout="constrained")
-        plots.force_vs_time(
-            run.trace.time,
-            run.trace.normal_force,
-            target=run.experiment.force,
-            ax=ax,
-            title="Step 5: your force on the table (with an unmodelled 1.5 N load)",
-        )
-        out.append({"title": "Force regulation, 10 N", "png": _png(figure)})
-    if result.name == "surface_following":
-        for label, run in runs.items():
-            experiment = run.experiment
-            from forcelab import sim
+    """[{"title", "png"}] for the runs a criterion kept (base64 PNG), drawn by its check module's ``feedback_plots``.
 
-            model, data = sim.start(experiment.episode)
-            path = tasks.circle_path(experiment.center(model, data), experiment.radius)
-            figure, (left, right) = plt.subplots(
-                1, 2, figsize=(9, 3.4), layout="constrained", gridspec_kw={"width_ratios": [1, 1.6]}
-            )
-            in_contact = run.trace.n_contacts > 0
-            xy = np.where(in_contact[:, None], run.trace.tip_pos[:, :2], np.nan)
-            plots.xy_path(xy[:, 0], xy[:, 1], path, ax=left, label="tip (in contact)", title=f"{label}: path")
-            plots.force_vs_time(
-                run.trace.time,
-                run.trace.normal_force,
-                target=experiment.force,
-                ax=right,
-                title=f"{label}: normal force",
-                band=0.1,
-            )
-            out.append({"title": label, "png": _png(figure)})
-    out.extend(feedback_estimation_contact.plots_for(result, _png))
-    own = getattr(_check_module(result.name), "feedback_plots", None)  # a check module that draws its own plots
-    if own is not None:
-        out.extend({"title": title, "png": _png(figure)} for title, figure in own(runs))
-    return out
+    Each check module (the manifest's ``checks``) may define ``feedback_plots(runs) ->
+    [(title, matplotlib figure)]`` next to the checks that keep those runs (``keep=``).
+    """
+    draw = getattr(_check_module(result.name), "feedback_plots", None)
+    if draw is None or not result.runs:
+        return []
+    return [{"title": title, "png": _png(figure)} for title, figure in draw(result.runs)]
 
 
 def _check_module(criterion: str):

@@ -48,7 +48,9 @@ class CriterionResult:
     checks: list[CheckResult] = dataclasses.field(default_factory=list)
     notes: list[str] = dataclasses.field(default_factory=list)
     seconds: float = 0.0
-    figures: dict = dataclasses.field(default_factory=dict)  # traces kept for feedback plots (not in JSON)
+    runs: dict = dataclasses.field(
+        default_factory=dict
+    )  # {label: runner.Run} its checks kept for the feedback plots (not in JSON)
 
     @property
     def score(self) -> float:

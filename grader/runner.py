@@ -291,7 +291,7 @@ def run_criterion(
             failed.add(spec.name)
         result.checks.append(CheckResult(spec.name, score, spec.points, message, spec.part))
     result.seconds = time.perf_counter() - started
-    result.figures = context.kept
+    result.runs = context.kept
     for method, names in sorted(context.ignored_arguments.items()):
         result.notes.append(
             f"Your code called the stand-in ForceController's {method} with {', '.join(sorted(names))}, which "

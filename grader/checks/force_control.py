@@ -580,3 +580,23 @@ def force_axis(ctx) -> Outcome:
         elif not ok_i:
             wrong.append(f"'{axis}' did not reset force_integral")
     return Outcome(passed / len(axes), f"{passed} of 3 axes right" + (": " + "; ".join(wrong) if wrong else ""))
+
+
+def feedback_plots(runs: dict) -> list[tuple[str, object]]:
+    """[(title, figure)]: the student's 10 N regulation from the tilted start (the run kept)."""
+    if "regulation_10N" not in runs:
+        return []
+    import matplotlib.pyplot as plt
+
+    from forcelab import plots
+
+    run = runs["regulation_10N"]
+    figure, ax = plt.subplots(figsize=(7, 3), layout="constrained")
+    plots.force_vs_time(
+        run.trace.time,
+        run.trace.normal_force,
+        target=run.experiment.force,
+        ax=ax,
+        title="Step 5: your force on the table (with an unmodelled 1.5 N load)",
+    )
+    return [("Force regulation, 10 N", figure)]

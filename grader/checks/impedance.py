@@ -440,3 +440,20 @@ def torque_limits(ctx) -> Outcome:
         f"{PRESSED_FRACTION:g} x the K x penetration = {fmt(f['expected_steady_force'], 'N')})"
     )
     return torque_limit_outcome(stiff, "the stiff Step 4 run (your run_impedance_control)", not_pressing)
+
+
+def feedback_plots(runs: dict) -> list[tuple[str, object]]:
+    """[(title, figure)]: the student's Step 4 contact force, compliant against stiff (the runs kept)."""
+    if not {"step4_soft", "step4_stiff"} <= set(runs):
+        return []
+    import matplotlib.pyplot as plt
+
+    from forcelab import plots
+
+    figure, ax = plt.subplots(figsize=(7, 3), layout="constrained")
+    plots.compare_runs(
+        {"K = 200 N/m": runs["step4_soft"].trace, "K = 2000 N/m": runs["step4_stiff"].trace},
+        ax=ax,
+        title="Step 4: your contact force, compliant vs stiff",
+    )
+    return [("Step 4 contact force", figure)]

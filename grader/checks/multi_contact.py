@@ -224,3 +224,31 @@ def tilted(ctx) -> Outcome:
         )
     hint = "" if score >= 1.0 else " (the tool settles flat only if its tilt is compliant in contact)"
     return Outcome(score, "; ".join(parts) + hint)
+
+
+def feedback_plots(runs: dict) -> list[tuple[str, object]]:
+    """[(title, figure)] per press kept: each foot's normal force against time, and the true CoP against its target."""
+    import matplotlib.pyplot as plt
+
+    from forcelab import scene
+
+    out = []
+    for label, run in runs.items():
+        if run.trace.foot_forces is None:
+            continue
+        figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3.2), layout="constrained")
+        left.plot(run.trace.time, run.trace.foot_forces)
+        left.legend(scene.FOOT_GEOMS, loc="upper left", fontsize=7)
+        left.set_xlabel("time [s]"), left.set_ylabel("foot normal force [N]")
+        left.set_title(f"{label}: each foot (MuJoCo's contacts)")
+        target = np.zeros(2) if run.experiment.cop is None else np.asarray(run.experiment.cop)
+        touching = run.trace.normal_force > 1.0
+        cop = np.where(touching[:, None], run.trace.contact_cop, np.nan) * 1e3
+        right.plot(run.trace.time, cop[:, 0], label="CoP x")
+        right.plot(run.trace.time, cop[:, 1], label="CoP y")
+        for value in target * 1e3:
+            right.axhline(value, color="k", lw=0.5, ls="--")
+        right.set_xlabel("time [s]"), right.set_ylabel("true CoP from the tool centre [mm]")
+        right.set_title(f"{label}: centre of pressure vs target"), right.legend(loc="upper right")
+        out.append((f"Multi-point contact, {label}", figure))
+    return out

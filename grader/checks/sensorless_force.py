@@ -169,3 +169,35 @@ def regulation(ctx) -> Outcome:
         f"contact force with the F/T sensor off{'; ' + history if history else ''}"
     )
     return Outcome(0.5 * ok_error + 0.2 * ok_peak + 0.2 * ok_kept + 0.1 * (not history), message)
+
+
+def feedback_plots(runs: dict) -> list[tuple[str, object]]:
+    """[(title, figure)]: the sensorless press (MuJoCo's force beside the student's estimate) and the estimate's
+    size while the arm swings with nothing touching it."""
+    import matplotlib.pyplot as plt
+
+    from forcelab import plots
+
+    out = []
+    if "regulation" in runs:
+        run = runs["regulation"]
+        figure, ax = plt.subplots(figsize=(7, 3), layout="constrained")
+        plots.force_vs_time(run.trace.time, run.trace.normal_force, target=run.experiment.force, ax=ax,
+                            label="your push on the table (MuJoCo)",
+                            title="Sensorless force control, 10 N, F/T sensor off")  # fmt: skip
+        estimate = ec.returned_array(run.returned, "force_estimate")
+        if estimate is not None and estimate.shape == (len(run.trace),):
+            ax.plot(run.trace.time, -estimate, "--", label="your estimate")
+            ax.legend(loc="lower right")
+        out.append(("Sensorless force regulation", figure))
+    if "swing" in runs:
+        run = runs["swing"]
+        estimate = ec.returned_array(run.returned, "wrench", 6)
+        if estimate is not None and len(estimate) == len(run.trace):
+            figure, ax = plt.subplots(figsize=(7, 3), layout="constrained")
+            ax.plot(run.trace.time, np.linalg.norm(estimate[:, :3], axis=1), label="|your estimate|")
+            ax.axhline(0.0, color="k", lw=0.5)
+            ax.set_xlabel("time [s]"), ax.set_ylabel("force [N]")
+            ax.set_title("The arm swings, nothing touches it: the estimate should stay near 0")
+            out.append(("Estimate in motion", figure))
+    return out

@@ -147,3 +147,29 @@ def torque_limits(ctx) -> Outcome:
             f"< the radius {fmt(experiment.radius * 100, 'cm')} needed)"
         )
     return torque_limit_outcome(run, "the lab's circle (your surface_following)", not_pressing)
+
+
+def feedback_plots(runs: dict) -> list[tuple[str, object]]:
+    """[(title, figure)] per circle kept: the tip's path in contact against the circle, and the normal force."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from forcelab import plots, sim, tasks
+
+    out = []
+    for label, run in runs.items():
+        experiment = run.experiment
+        model, data = sim.start(experiment.episode)
+        path = tasks.circle_path(experiment.center(model, data), experiment.radius)
+        figure, (left, right) = plt.subplots(
+            1, 2, figsize=(9, 3.4), layout="constrained", gridspec_kw={"width_ratios": [1, 1.6]}
+        )
+        in_contact = run.trace.n_contacts > 0
+        xy = np.where(in_contact[:, None], run.trace.tip_pos[:, :2], np.nan)
+        plots.xy_path(xy[:, 0], xy[:, 1], path, ax=left, label="tip (in contact)", title=f"{label}: path")
+        plots.force_vs_time(
+            run.trace.time, run.trace.normal_force, target=experiment.force, ax=right, title=f"{label}: normal force",
+            band=0.1,
+        )  # fmt: skip
+        out.append((label, figure))
+    return out
