@@ -7,6 +7,7 @@ a course exchange, and that notebooks are made to open clean.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import json
 import shutil
 
@@ -70,7 +71,9 @@ def test_the_student_server_opens_every_notebook_with_this_pythons_language_info
         (studentlab.write_config(tmp_path, tmp_path / "config") / "jupyter_server_config.json").read_text()
     )
     manager_class = import_item(server["ServerApp"]["contents_manager_class"])
-    model = asyncio.run(manager_class(root_dir=str(tmp_path)).get("02_jacobian.ipynb"))
+    # in a thread of its own: the session's browser tests keep an event loop running in this one
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as thread:
+        model = thread.submit(asyncio.run, manager_class(root_dir=str(tmp_path)).get("02_jacobian.ipynb")).result()
     assert model["content"]["metadata"]["language_info"] == IPythonKernel.language_info
     on_disk = nbformat.read(tmp_path / "02_jacobian.ipynb", as_version=4).metadata["language_info"]
     assert on_disk != IPythonKernel.language_info, "the release already carries it: this test shows nothing"
