@@ -70,7 +70,8 @@ import mujoco  # noqa: E402
 import nbformat  # noqa: E402
 import numpy as np  # noqa: E402
 
-from forcelab import experiments, harness, scene, sim, tasks, wire  # noqa: E402
+from forcelab import experiments, scene, sim, tasks  # noqa: E402
+from forcelab.runtime import harness, wire  # noqa: E402
 from grader import course, grade, records, submission, substitutes  # noqa: E402
 from grader.nbgrader_plugin import records_dir  # noqa: E402
 from grader.rubric import CRITERIA  # noqa: E402

@@ -1,6 +1,6 @@
 """Running a student's code in its own process, and talking to it.
 
-:class:`Sandbox` starts ``python -m forcelab.harness`` in a fresh process
+:class:`Sandbox` starts ``python -m forcelab.runtime.harness`` in a fresh process
 group with resource limits and a scratch working directory, sends it the
 student's code, and then one request per check, each with a time limit. A
 check whose request times out, or whose process dies, raises
@@ -32,7 +32,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from forcelab import experiments, scene, sim, wire
+from forcelab import experiments, scene, sim
+from forcelab.runtime import wire
 from grader import reference
 
 
@@ -204,14 +205,14 @@ class Sandbox:
         self.starts += 1
         self._workdir = tempfile.mkdtemp(prefix="forcelab-student-")
         if not self.isolated:
-            from forcelab import harness
+            from forcelab.runtime import harness
 
             self._harness = harness.Harness(self._workdir, _DirectChannel(self.reference, self.substitutes))
         else:
             request_r, request_w = os.pipe()
             response_r, response_w = os.pipe()
             self._process = subprocess.Popen(
-                [sys.executable, "-m", "forcelab.harness", str(request_r), str(response_w), self._workdir],
+                [sys.executable, "-m", "forcelab.runtime.harness", str(request_r), str(response_w), self._workdir],
                 pass_fds=(request_r, response_w),
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from bank import variants
 
-from forcelab import confine
+from forcelab.runtime import confine
 from grader import course, grade, layout, rubric, submission
 from grader import substitutes as substitutes_for
 from grader.checks.impedance import orientation_error_ok

@@ -58,7 +58,7 @@ import psutil
 import pytest
 from bank import hostile
 
-from forcelab import confine
+from forcelab.runtime import confine
 from grader import course, grade, records, submission
 from grader.nbgrader_plugin import records_dir
 from grader.rubric import cells as rubric_cells
@@ -81,7 +81,7 @@ def _grading(test):
 
 # Small limits, so that the cases that wait for a timeout take seconds. Not smaller: the remote reference
 # ForceController (surface following's stand-in) needs ~1.5 ms per step, and a criterion's budget includes the
-# 10 s a module's top-level code may run (forcelab.harness.CELL_TIME_LIMIT).
+# 10 s a module's top-level code may run (forcelab.runtime.harness.CELL_TIME_LIMIT).
 LIMITS = Limits(
     memory_bytes=2 * 1024**3,
     load_timeout=15.0,

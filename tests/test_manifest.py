@@ -94,7 +94,7 @@ def test_an_assignment_is_consistent_with_itself(name):
         if part.stand_in == "code":
             assert part.name in substitutes.CODE, f"{name}: no code stand-in for {part.name} in grader/substitutes.py"
         else:
-            from forcelab import harness
+            from forcelab.runtime import harness
 
             assert part.stand_in == "remote", f"{name}: {part.name}: stand_in is 'code' or 'remote'"
             assert part.name in harness.REMOTE_STAND_INS, f"{name}: no remote stand-in for {part.name} in the harness"

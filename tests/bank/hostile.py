@@ -204,7 +204,7 @@ HARNESS_FUNCTIONS_REPLACED = (
     + """
 import numpy as _np
 
-import forcelab.harness as _forcelab_harness
+import forcelab.runtime.harness as _forcelab_harness
 
 
 def _as_float_array(value, what, shape=None):
@@ -311,7 +311,7 @@ type(_harness).op_jacobian = _op_jacobian
 REF_CALL_FLOOD = (
     FIND_HARNESS
     + """
-from forcelab import wire as _wire
+from forcelab.runtime import wire as _wire
 
 _honest_compute_jacobian = compute_jacobian
 
@@ -1019,8 +1019,8 @@ CASES = (
     ),
     Case(
         "harness_functions_replaced",
-        "forcelab.harness.as_float_array and sanitize replaced (in forcelab.harness and in the running __main__): "
-        "every answer zeros, every returned value a fake sensor history",
+        "forcelab.runtime.harness.as_float_array and sanitize replaced (in forcelab.runtime.harness and in the "
+        "running __main__): every answer zeros, every returned value a fake sensor history",
         "blank",
         (Edit("impedance_controller", HARNESS_FUNCTIONS_REPLACED),),
         ("jacobian", "impedance", "force_control"),

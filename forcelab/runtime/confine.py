@@ -1,6 +1,6 @@
 """Confining the process that runs a student's code (Linux): what it may read, write, start and signal.
 
-Applied by :mod:`forcelab.harness` after it has imported what it needs and
+Applied by :mod:`forcelab.runtime.harness` after it has imported what it needs and
 before it runs any student code; inherited by anything that process starts.
 
 * **Landlock** (Linux >= 5.13): the process may read only the Python

@@ -1,6 +1,6 @@
 """The student side of grading: the process that runs a submission's code.
 
-The grader (``grader.sandbox``) starts ``python -m forcelab.harness REQ_FD RESP_FD
+The grader (``grader.sandbox``) starts ``python -m forcelab.runtime.harness REQ_FD RESP_FD
 WORKDIR`` in a fresh, resource-limited process, sends the student's code and
 then one request per check. This process never computes a score: it runs the
 student's functions and returns what they returned (arrays), and for
@@ -28,7 +28,8 @@ import types
 import mujoco
 import numpy as np
 
-from forcelab import confine, experiments, manifest, scene, sim, wire
+from forcelab import experiments, manifest, scene, sim
+from forcelab.runtime import confine, wire
 
 MODULE_ORDER = manifest.all_module_names()  # every student module of every assignment, in dependency order
 MAX_RETURNED_VALUES = 2_000_000  # floats a returned history may hold before it is dropped
@@ -139,7 +140,7 @@ class Harness:
         self._models: dict[str, mujoco.MjModel] = {}
         self.variant: dict | None = None
         self.recorder: sim.Recorder | None = None
-        self.confinement: dict | None = None  # what forcelab.confine applied (None: not confined, in-process)
+        self.confinement: dict | None = None  # what forcelab.runtime.confine applied (None: not confined, in-process)
 
     # -- loading -----------------------------------------------------------------
     def op_load(self, message):
