@@ -36,6 +36,7 @@ from forcelab import manifest
 from grader import bundle, course
 from grader.layout import ASSIGNMENT, COURSE_ROOT, REPO_ROOT
 
+RUNTIME = "forcelab.runtime"  # the sandbox runtime's package: the grader's, never in a student wheel
 MIN_DISTINCTIVE = 16  # [characters] a grader line at least this long, found nowhere in the student side, is its own
 MIN_COPIED = 3  # [lines] of a solution cell's distinctive lines, with half of them, make a copied solution
 ASSIGNMENTS = tuple(manifest.ASSIGNMENTS)  # every assignment the lab manifest declares has a bundle of its own
@@ -72,6 +73,21 @@ def test_the_manifest_gives_the_bundles_something_to_check():
     assert all(manifest.get(assignment).notebook_files for assignment in ASSIGNMENTS)
 
 
+def test_the_sandbox_runtime_is_a_package_of_its_own_that_the_lab_library_does_not_import():
+    """harness, confine and wire run the student's code on the grader's side (``grader.sandbox`` starts
+    ``python -m forcelab.runtime.harness`` with the grader's forcelab): no student-side module imports them,
+    so following the release notebooks' imports can never pull them into a wheel."""
+    runtime = {f"{RUNTIME}.{path.stem}" for path in (bundle.PACKAGE_DIR / "runtime").glob("*.py")} - {
+        f"{RUNTIME}.__init__"
+    }
+    assert {f"{RUNTIME}.harness", f"{RUNTIME}.confine", f"{RUNTIME}.wire"} <= runtime, runtime
+    for assignment in ASSIGNMENTS:
+        library = bundle.bundle_modules(COURSE_ROOT, assignment)
+        assert "forcelab.manifest" in library and not [m for m in library if m.startswith(RUNTIME)], library
+    for name in ("harness", "confine", "wire"):
+        assert not (bundle.PACKAGE_DIR / f"{name}.py").exists(), f"forcelab/{name}.py is back beside the library"
+
+
 @pytest.mark.parametrize("assignment", ASSIGNMENTS)
 def test_the_wheel_holds_the_student_side_library_and_nothing_of_the_instructors(student_environments, assignment):
     environment = student_environments(assignment)
@@ -85,8 +101,8 @@ def test_the_wheel_holds_the_student_side_library_and_nothing_of_the_instructors
     assert needed <= modules, f"modules the release notebooks need are missing: {sorted(needed - modules)}"
     for module in EVERY_BUNDLE:
         assert module in modules, f"{module} is not in the {assignment} student wheel"
-    grader_side = {"forcelab.harness", "forcelab.confine", "forcelab.wire"}  # the grader's sandbox, not the student's
-    assert not modules & grader_side, f"grader-side modules in the student wheel: {sorted(modules & grader_side)}"
+    runtime = [m for m in modules if m == RUNTIME or m.startswith(RUNTIME + ".")]  # the grader's sandbox runtime
+    assert runtime == [], f"the sandbox runtime (grader side) is in the student wheel: {sorted(runtime)}"
     assets = {n for n in names if n.startswith("forcelab/assets/")}
     assert "forcelab/assets/arm-contact-table.xml" in assets, assets
     notebooks = sorted(p.name for p in (environment.bundle_dir / assignment).glob("*.ipynb"))
