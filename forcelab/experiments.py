@@ -300,6 +300,8 @@ class StaticPush(Experiment):
         }
 
 
+SETTLING_BAND = 0.05  # [-] of the set-point: a force regulation has settled once it stays within it
+IMPACT_WINDOW = 0.3  # [s] after first contact: the impact transient, whose peak is measured apart
 HOLD_STIFFNESS = 2000.0  # [N/m] of the lab's own pose hold (used where the student's controller must not matter)
 
 
@@ -498,7 +500,7 @@ class ForceRegulation(Experiment):
         if first is None:
             return {"contact": 0.0, "steady_state_error": float("inf"), "first_contact_time": float("inf")}
         after = slice(first, None)
-        peak_window = slice(first, first + int(round(0.3 / DT)))
+        peak_window = slice(first, first + int(round(IMPACT_WINDOW / DT)))
         mean, std = metrics.steady_normal_force(trace, 0.5)
         return {
             "contact": 1.0,
@@ -507,8 +509,8 @@ class ForceRegulation(Experiment):
             "steady_force": mean,  # [N]
             "steady_state_error": abs(mean - self.force),  # [N]
             "steady_std": std,  # [N]
-            "settling_time": metrics.settling_time(trace, self.force, 0.05 * self.force, first),  # [s]
-            # after the first-contact transient (0.3 s)
+            "settling_time": metrics.settling_time(trace, self.force, SETTLING_BAND * self.force, first),  # [s]
+            # after the first-contact transient (IMPACT_WINDOW)
             "overshoot": max(0.0, metrics.peak_normal_force(trace, peak_window.stop) - self.force) / self.force,
             "contact_kept": metrics.contact_kept_fraction(trace, first),
             "xy_drift": float(metrics.position_error(trace, x_des, axes=(0, 1), rows=after).max()),  # [m]

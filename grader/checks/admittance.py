@@ -133,19 +133,18 @@ def step_overshoot(ctx) -> Outcome:
 
 @check("a large virtual mass (10 kg, no spring)", 3.0, CHECKS)
 def large_mass(ctx) -> Outcome:
-    mass, damping = 10.0, 20.0  # [kg], [N·s/m]
-    run = _push(ctx, axis=0, load=2.0, mass=(mass, 0.05), stiffness=(0.0, 30.0), damping=(damping, 2.0), duration=1.5)
+    mass, damping, F = 10.0, 20.0, 2.0  # [kg], [N·s/m], [N]
+    run = _push(ctx, axis=0, load=F, mass=(mass, 0.05), stiffness=(0.0, 30.0), damping=(damping, 2.0), duration=1.5)
     x = run.experiment.displacement(run.trace, *_model_data(run))
     t = run.trace.time - run.trace.time[0]
     # with no spring x(t) = (F/D) (t - tau (1 - exp(-t/tau))), tau = M/D: fit tau by least squares
     taus = np.linspace(0.05, 2.0, 391)
-    F = 2.0
     errors = [np.sum((x - F / damping * (t - tau * (1 - np.exp(-t / tau)))) ** 2) for tau in taus]
     tau = float(taus[int(np.argmin(errors))])
     expected = mass / damping
     ok = abs(tau - expected) <= MASS_TIME_CONSTANT_TOLERANCE * expected
-    return Outcome(float(ok), f"2 N on M_a = 10 kg, D_a = 20 N·s/m: velocity time constant {fmt(tau, 's')}, "
-                   f"M/D = {fmt(expected, 's')} ±{MASS_TIME_CONSTANT_TOLERANCE:.0%}"
+    return Outcome(float(ok), f"{F:g} N on M_a = {mass:g} kg, D_a = {damping:g} N·s/m: velocity time constant "
+                   f"{fmt(tau, 's')}, M/D = {fmt(expected, 's')} ±{MASS_TIME_CONSTANT_TOLERANCE:.0%}"
                    + ("" if ok else " - a first-order law (no M_a) has no time constant"))  # fmt: skip
 
 
@@ -163,7 +162,7 @@ def joint_friction(ctx) -> Outcome:
     d_free, d_rough = free.figures["deflection"], rough.figures["deflection"]
     renders = abs(d_free - expected) <= STIFFNESS_TOLERANCE * expected
     ok = renders and abs(d_rough - d_free) <= FRICTION_TOLERANCE
-    return Outcome(float(ok), f"5 N along x: deflection {fmt(d_free * 1e3, 'mm')} friction-free (F/K = "
+    return Outcome(float(ok), f"{FRICTION_LOAD:g} N along x: deflection {fmt(d_free * 1e3, 'mm')} friction-free (F/K = "
                    f"{fmt(expected * 1e3, 'mm')}), {fmt(d_rough * 1e3, 'mm')} with 1 N·m of joint friction; "
                    f"within {fmt(FRICTION_TOLERANCE * 1e3, 'mm')} of each other allowed")  # fmt: skip
 
@@ -177,7 +176,7 @@ def stiff_contact(ctx) -> Outcome:
     mean, std = run.figures["steady_force"], run.figures["force_std"]
     ok = std < RIPPLE_LIMIT and abs(mean - PRESS_FORCE) <= PRESS_FORCE_TOLERANCE
     return Outcome(float(ok), f"pressing the shipped table: {fmt(mean, 'N')} ± {fmt(std, 'N')} std over the last "
-                   f"second (10 N ± {PRESS_FORCE_TOLERANCE:g} N, ripple < {RIPPLE_LIMIT:g} N)"
+                   f"second ({PRESS_FORCE:g} N ± {PRESS_FORCE_TOLERANCE:g} N, ripple < {RIPPLE_LIMIT:g} N)"
                    + ("" if ok else " - a light virtual mass chatters in stiff contact: raise M_a"))  # fmt: skip
 
 

@@ -50,13 +50,17 @@ def _number(answers, key, low=-math.inf, high=math.inf, allow_none=False) -> flo
     return float(value)
 
 
+K_POS_RANGE = (100.0, 3000.0)  # [N/m] the translational stiffness an answer's gains may state
+
+
 def _gains(answers, key) -> tuple:
     value = answers.get(key)
     if not isinstance(value, (list, tuple)) or len(value) != 4:
         raise StudentError(f"{key} must be a list of 4 numbers [K_pos, K_ori, D_pos, D_ori], got {value!r}")
     gains = tuple(_number({key: v}, key, 0.0, 1e5) for v in value)
-    if not 100.0 <= gains[0] <= 3000.0:
-        raise StudentError(f"{key}: K_pos = {gains[0]:g} N/m is outside [100, 3000]")
+    low, high = K_POS_RANGE
+    if not low <= gains[0] <= high:
+        raise StudentError(f"{key}: K_pos = {gains[0]:g} N/m is outside [{low:g}, {high:g}]")
     return gains
 
 

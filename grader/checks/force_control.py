@@ -63,6 +63,11 @@ ORIENTATION_LIMIT = 20e-3  # [rad] orientation error allowed from first contact 
 XY_LIMIT = 2e-3  # [m] XY drift allowed from first contact on
 WRENCH_FORCE_TOLERANCE = 0.1  # [N] sensor_wrench_world's force at a held state
 WRENCH_TORQUE_TOLERANCE = 0.02  # [N·m] its torque about the tip
+PRESS_FORCE_TOLERANCE = 0.2  # [N] get_measured_force's reading while pressing on the table
+RIPPLE_LIMIT = 0.3  # [N] standard deviation of the steady 10 N force
+SETTLING_TIME_LIMIT = 1.0  # [s] after first contact, to stay within the settling band
+IMPACT_PEAK_LIMIT = 40.0  # [N] force peak in the first moments of contact (4 x the 10 N set-point)
+OVERSHOOT_LIMIT = 0.2  # [-] of the set-point, after the impact transient
 
 
 def _run(ctx, experiment, keep=None):
@@ -85,7 +90,9 @@ def _measured(run) -> np.ndarray:
     )
 
 
-def _sensor_case(ctx, experiment, what, force_tol=0.1, torque_tol=0.02, check_torque=True):
+def _sensor_case(
+    ctx, experiment, what, force_tol=WRENCH_FORCE_TOLERANCE, torque_tol=WRENCH_TORQUE_TOLERANCE, check_torque=True
+):
     run, problem = _run(ctx, experiment)
     measured = _measured(run)[-50:].mean(axis=0)
     f = run.figures
@@ -342,13 +349,17 @@ def sensor(ctx) -> Outcome:
         "arm held still, tip pushed from outside",
     )
     press_force, _, press_text = _sensor_case(
-        ctx, experiments.SensorReading(press=8.0), "pressing on the table", force_tol=0.2, check_torque=False
+        ctx,
+        experiments.SensorReading(press=8.0),
+        "pressing on the table",
+        force_tol=PRESS_FORCE_TOLERANCE,
+        check_torque=False,
     )
     heavy_force, _, heavy_text = _sensor_case(
         ctx,
         experiments.SensorReading(press=6.0, variant={"probe_mass": 0.9}),
         "pressing, 0.9 kg probe",
-        force_tol=0.2,
+        force_tol=PRESS_FORCE_TOLERANCE,
         check_torque=False,
     )
     from_sensor, why = _reads_the_sensor(ctx)
@@ -402,12 +413,12 @@ def regulation_10(ctx) -> Outcome:
     f = run.figures
     if tilted := _tilt_left(f):
         return Outcome(0.0, tilted + problem)
-    ok = _steady_ok(f) and f.get("steady_std", 1.0) < 0.3
+    ok = _steady_ok(f) and f.get("steady_std", 1.0) < RIPPLE_LIMIT
     extra = (
         ""
         if not f.get("contact")
         else (
-            f", ripple {fmt(f['steady_std'], 'N')} std (< 0.3 N), contact kept "
+            f", ripple {fmt(f['steady_std'], 'N')} std (< {RIPPLE_LIMIT:g} N), contact kept "
             f"{fmt(f['contact_kept'] * 100, '%')} of the time"
         )
     )
@@ -461,9 +472,11 @@ def settling(ctx) -> Outcome:
         return Outcome(0.0, "the tip never touched the table" + problem)
     if tilted := _tilt_left(f):
         return Outcome(0.0, tilted + problem)
-    ok = f["settling_time"] <= 1.0 and f["steady_state_error"] <= FORCE_TOLERANCE
+    ok = f["settling_time"] <= SETTLING_TIME_LIMIT and f["steady_state_error"] <= FORCE_TOLERANCE
     return Outcome(
-        float(ok), f"within ±5 % of 10 N {fmt(f['settling_time'], 's')} after first contact (< 1 s){problem}"
+        float(ok),
+        f"within ±{experiments.SETTLING_BAND * 100:g} % of 10 N {fmt(f['settling_time'], 's')} after first contact "
+        f"(< {SETTLING_TIME_LIMIT:g} s){problem}",
     )
 
 
@@ -476,12 +489,12 @@ def impact(ctx) -> Outcome:
         return Outcome(0.0, "the tip never touched the table" + problem)
     if tilted := _tilt_left(f):
         return Outcome(0.0, tilted + problem)
-    ok = f["peak_force"] < 40.0 and f["overshoot"] < 0.2
+    ok = f["peak_force"] < IMPACT_PEAK_LIMIT and f["overshoot"] < OVERSHOOT_LIMIT
     return Outcome(
         float(ok),
-        f"peak {fmt(f['peak_force'], 'N')} in the first 0.3 s of contact (< 40 N: approach "
-        f"slowly and damp the force axis), then overshoot {fmt(f['overshoot'] * 100, '%')} (< 20 %)"
-        f"{problem}",
+        f"peak {fmt(f['peak_force'], 'N')} in the first {experiments.IMPACT_WINDOW:g} s of contact "
+        f"(< {IMPACT_PEAK_LIMIT:g} N: approach slowly and damp the force axis), then overshoot "
+        f"{fmt(f['overshoot'] * 100, '%')} (< {OVERSHOOT_LIMIT * 100:g} %){problem}",
     )
 
 
@@ -494,11 +507,16 @@ def windup(ctx) -> Outcome:
         return Outcome(0.0, "after a 16 cm approach the tip never touched the table within 4.5 s" + problem)
     if tilted := _tilt_left(f):
         return Outcome(0.0, tilted + problem)
-    ok = f["peak_force"] < 40.0 and f["overshoot"] < 0.2 and f["steady_state_error"] <= FORCE_TOLERANCE
+    ok = (
+        f["peak_force"] < IMPACT_PEAK_LIMIT
+        and f["overshoot"] < OVERSHOOT_LIMIT
+        and f["steady_state_error"] <= FORCE_TOLERANCE
+    )
     return Outcome(
         float(ok),
         f"after a 16 cm approach through free space: first-contact peak "
-        f"{fmt(f['peak_force'], 'N')} (< 40 N), overshoot {fmt(f['overshoot'] * 100, '%')} (< 20 %), "
+        f"{fmt(f['peak_force'], 'N')} (< {IMPACT_PEAK_LIMIT:g} N), overshoot {fmt(f['overshoot'] * 100, '%')} "
+        f"(< {OVERSHOOT_LIMIT * 100:g} %), "
         f"{_steady_text(f, 10.0)}{problem}",
     )
 

@@ -51,6 +51,15 @@ from grader.runner import (
 CHECKS: list = []
 POSTURE_LIMIT = 0.05  # [rad] nullspace component of (q - q_home) allowed at the end of a run
 STIFFNESS_TOLERANCE = 0.10  # relative
+HOLD_HOME_POSITION_LIMIT = 0.5e-3  # [m] tip drift allowed holding home from home for 2 s
+HOLD_HOME_ORIENTATION_LIMIT = 2e-3  # [rad]
+HOLD_PERTURBED_POSITION_LIMIT = 2e-3  # [m] tip error left 2 s after the disturbed start
+HOLD_PERTURBED_ORIENTATION_LIMIT = 10e-3  # [rad]
+OVERSHOOT_LIMIT = 0.15  # [-] of the 1 cm step, with the high damping
+OVERSHOOT_MARGIN = 0.15  # [-] the low damping overshoots at least this much more (less damping rings more)
+GRAVITY_SAG_LIMIT = 3e-3  # [m] the tip's sag holding home with soft gains and a 1 kg probe
+NULLSPACE_TIP_EXCURSION_LIMIT = 3e-3  # [m] the tip's largest excursion while the posture returns
+STEP4_FORCE_TOLERANCE = 0.2  # [-] steady press force against K x commanded penetration
 QUERY_TOLERANCE = 1e-6
 
 
@@ -239,12 +248,13 @@ def hold_home(ctx) -> Outcome:
     """Holding home from home. Valid: any gains and posture terms that keep the tip within 0.5 mm / 2 mrad."""
     run, problem = _closed_loop(ctx, experiments.Hold())
     f = run.figures
-    ok = f["position_drift"] < 0.5e-3 and f["orientation_drift"] < 2e-3
+    ok = f["position_drift"] < HOLD_HOME_POSITION_LIMIT and f["orientation_drift"] < HOLD_HOME_ORIENTATION_LIMIT
     posture, why = _posture_ok(f)
     return Outcome(
         float(ok and posture),
         f"after 2 s at home: drift {fmt(f['position_drift'] * 1e3, 'mm')} "
-        f"(< 0.5 mm) and {fmt(f['orientation_drift'] * 1e3, 'mrad')} (< 2 mrad){why}{problem}",
+        f"(< {HOLD_HOME_POSITION_LIMIT * 1e3:g} mm) and {fmt(f['orientation_drift'] * 1e3, 'mrad')} "
+        f"(< {HOLD_HOME_ORIENTATION_LIMIT * 1e3:g} mrad){why}{problem}",
     )
 
 
@@ -254,13 +264,17 @@ def hold_perturbed(ctx) -> Outcome:
     projector (pinv or dynamically consistent), clipping in the controller or none (saturated by the motors)."""
     run, problem = _closed_loop(ctx, experiments.Hold(start_offset=DISTURBED_START), keep="hold_perturbed")
     f = run.figures
-    ok = f["position_drift"] < 2e-3 and f["orientation_drift"] < 10e-3
+    ok = (
+        f["position_drift"] < HOLD_PERTURBED_POSITION_LIMIT
+        and f["orientation_drift"] < HOLD_PERTURBED_ORIENTATION_LIMIT
+    )
     posture, why = _posture_ok(f)
     return Outcome(
         float(ok and posture),
         f"2 s after a {DISTURBED_START[0]} rad perturbation of every joint: tip "
-        f"{fmt(f['position_drift'] * 1e3, 'mm')} (< 2 mm) and {fmt(f['orientation_drift'] * 1e3, 'mrad')} "
-        f"(< 10 mrad) from home{why}{problem}",
+        f"{fmt(f['position_drift'] * 1e3, 'mm')} (< {HOLD_PERTURBED_POSITION_LIMIT * 1e3:g} mm) and "
+        f"{fmt(f['orientation_drift'] * 1e3, 'mrad')} (< {HOLD_PERTURBED_ORIENTATION_LIMIT * 1e3:g} mrad) "
+        f"from home{why}{problem}",
     )
 
 
@@ -344,14 +358,15 @@ def damping(ctx) -> Outcome:
     h, l = high.figures, low.figures
     posture_high, why = _posture_ok(h)
     posture_low, why_low = _posture_ok(l)
-    ok_high = h["overshoot"] < 0.15 and h["final_error"] < 1e-3 and posture_high
-    ok_low = l["overshoot"] > h["overshoot"] + 0.15 and l["final_error"] < 2e-3 and posture_low
+    ok_high = h["overshoot"] < OVERSHOOT_LIMIT and h["final_error"] < 1e-3 and posture_high
+    ok_low = l["overshoot"] > h["overshoot"] + OVERSHOOT_MARGIN and l["final_error"] < 2e-3 and posture_low
     why = why or why_low
     return Outcome(
         0.5 * ok_high + 0.5 * ok_low,
-        f"1 cm step: overshoot {fmt(h['overshoot'] * 100, '%')} with D = 150 N·s/m (< 15 % expected) and "
-        f"{fmt(l['overshoot'] * 100, '%')} with D = 30 N·s/m (at least 15 points more expected: less "
-        f"damping must ring more){why}{problem_high or problem_low}",
+        f"1 cm step: overshoot {fmt(h['overshoot'] * 100, '%')} with D = 150 N·s/m "
+        f"(< {OVERSHOOT_LIMIT * 100:g} % expected) and {fmt(l['overshoot'] * 100, '%')} with D = 30 N·s/m "
+        f"(at least {OVERSHOOT_MARGIN * 100:g} points more expected: less damping must ring more)"
+        f"{why}{problem_high or problem_low}",
     )
 
 
@@ -366,12 +381,12 @@ def gravity(ctx) -> Outcome:
     )
     f = run.figures
     posture, why = _posture_ok(f)
-    ok = f["position_drift"] < 3e-3 and posture
+    ok = f["position_drift"] < GRAVITY_SAG_LIMIT and posture
     return Outcome(
         float(ok),
         f"holding home with soft gains (K = 200 N/m) and a 1.0 kg probe: the tip sagged "
-        f"{fmt(f['position_drift'] * 1e3, 'mm')} (< 3 mm: the arm's weight must be compensated, not "
-        f"resisted by the spring){why}{problem}",
+        f"{fmt(f['position_drift'] * 1e3, 'mm')} (< {GRAVITY_SAG_LIMIT * 1e3:g} mm: the arm's weight must be "
+        f"compensated, not resisted by the spring){why}{problem}",
     )
 
 
@@ -382,12 +397,12 @@ def nullspace(ctx) -> Outcome:
     run, problem = _closed_loop(ctx, experiments.NullspacePosture(offset=0.2))
     f = run.figures
     restored = f["posture_error_end"] < 0.5 * f["posture_error_start"] and f["nullspace_posture_error"] < POSTURE_LIMIT
-    still = f["tip_excursion"] < 3e-3 and f["tip_error_end"] < 2e-3
+    still = f["tip_excursion"] < NULLSPACE_TIP_EXCURSION_LIMIT and f["tip_error_end"] < 2e-3
     return Outcome(
         restored * (0.5 + 0.5 * still),  # moving the tip still earns half; leaving the posture earns nothing
         f"elbow moved {fmt(f['posture_error_start'], 'rad')} in the nullspace: after 3 s the posture is "
         f"{fmt(f['posture_error_end'], 'rad')} from home (less than half the start expected) and the tip "
-        f"moved at most {fmt(f['tip_excursion'] * 1e3, 'mm')} (< 3 mm){problem}",
+        f"moved at most {fmt(f['tip_excursion'] * 1e3, 'mm')} (< {NULLSPACE_TIP_EXCURSION_LIMIT * 1e3:g} mm){problem}",
     )
 
 
@@ -404,7 +419,8 @@ def step4(ctx) -> Outcome:
     stiff, problem_stiff = _closed_loop(ctx, experiments.Step4Contact(gains=STEP4_STIFF), keep="step4_stiff")
     s, k = soft.figures, stiff.figures
     steady_ok = all(
-        abs(f["steady_force"] - f["expected_steady_force"]) <= 0.2 * f["expected_steady_force"] for f in (s, k)
+        abs(f["steady_force"] - f["expected_steady_force"]) <= STEP4_FORCE_TOLERANCE * f["expected_steady_force"]
+        for f in (s, k)
     )
     order_ok = s["peak_force"] < k["peak_force"] and s["steady_force"] < k["steady_force"]
     history = history_problem(soft, "run_impedance_control", ("time", "x", "x_des", "force", "torque"))
@@ -414,8 +430,8 @@ def step4(ctx) -> Outcome:
         score,
         f"steady press force {fmt(s['steady_force'], 'N')} (K x penetration = "
         f"{fmt(s['expected_steady_force'], 'N')}) soft, {fmt(k['steady_force'], 'N')} "
-        f"({fmt(k['expected_steady_force'], 'N')}) stiff, ±20 % allowed; peak {fmt(s['peak_force'], 'N')} "
-        f"soft vs {fmt(k['peak_force'], 'N')} stiff (compliant must be lower){history_why}"
+        f"({fmt(k['expected_steady_force'], 'N')}) stiff, ±{STEP4_FORCE_TOLERANCE * 100:g} % allowed; peak "
+        f"{fmt(s['peak_force'], 'N')} soft vs {fmt(k['peak_force'], 'N')} stiff (compliant must be lower){history_why}"
         f"{problem_soft or problem_stiff}",
     )
 

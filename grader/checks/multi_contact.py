@@ -43,7 +43,7 @@ CONTACT_FORCE_TOLERANCE = 0.01  # [-] of the largest contact force
 POINT_TOLERANCE = 1e-3  # [m]
 COP_FUNCTION_TOLERANCE = 5e-4  # [m]
 KEPT_MIN = 0.99  # [-]
-FORCE_TOLERANCE = 0.05  # [-] of 20 N
+FORCE_TOLERANCE = 0.05  # [-] of the press, ec.TOOL_FORCE
 COP_TOLERANCE = 2e-3  # [m]
 FOOT_RATIO_LIMIT = 1.25  # [-]
 READINGS_TABLE = {"table_tilt": (2.0, 1.0)}  # [deg] tangential forces in every contact
@@ -154,7 +154,7 @@ def _press(ctx, experiment, keep=None):
 
 def _press_text(f, target) -> str:
     return (
-        f"total normal force {fmt(f['total_force'], 'N')} (20 N ± {FORCE_TOLERANCE:.0%}), CoP "
+        f"total normal force {fmt(f['total_force'], 'N')} ({ec.TOOL_FORCE:g} N ± {FORCE_TOLERANCE:.0%}), CoP "
         f"{fmt(f['cop_error'] * 1e3, 'mm')} from {np.round(np.array(target) * 1e3, 1).tolist()} mm "
         f"(±{COP_TOLERANCE * 1e3:g} mm)"
     )

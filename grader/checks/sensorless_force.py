@@ -163,8 +163,8 @@ def regulation(ctx) -> Outcome:
     ok_kept = f["contact_kept"] >= KEPT_MIN
     history = history_problem(run, "run_sensorless_force_control", HISTORY_KEYS)
     message = (
-        f"steady contact force {fmt(f['steady_force'], 'N')} (10 ± {REGULATION_TOLERANCE:g} N), first-contact "
-        f"peak {fmt(f['peak_force'], 'N')} (< {PEAK_LIMIT * ec.PRESS_FORCE:g} N), contact kept "
+        f"steady contact force {fmt(f['steady_force'], 'N')} ({ec.PRESS_FORCE:g} ± {REGULATION_TOLERANCE:g} N), "
+        f"first-contact peak {fmt(f['peak_force'], 'N')} (< {PEAK_LIMIT * ec.PRESS_FORCE:g} N), contact kept "
         f"{f['contact_kept']:.0%} of the time after first contact (≥ {KEPT_MIN:.0%}), measured on MuJoCo's "
         f"contact force with the F/T sensor off{'; ' + history if history else ''}"
     )

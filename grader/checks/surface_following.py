@@ -34,6 +34,12 @@ from forcelab import experiments
 from grader.runner import Outcome, StudentError, check, fmt, history_problem, torque_limit_outcome
 
 PRESSED_CONTACT = 0.5  # [-] the torque-limit check needs contact kept at least this share of the run
+PATH_CREDIT_ARC = 0.5  # [-] of the circle the tip must travel in contact for any credit on a path
+CONTACT_ARC = 0.9  # [-] of the circle travelled in contact for the path's points
+RADIAL_RMS_LIMIT = 3e-3  # [m] RMS distance from the circle
+CONTACT_KEPT_MIN = 0.99  # [-] of the samples from first contact on
+FORCE_MEAN_TOLERANCE = 0.5  # [N] mean normal force against the set force
+FORCE_STD_LIMIT = 1.0  # [N] standard deviation of the normal force
 
 CHECKS: list = []
 PATHS = {
@@ -59,7 +65,7 @@ def _follow(ctx, label: str) -> Outcome:
     if not f.get("contact"):
         return Outcome(0.0, f"{what}: the tip never touched the table{problem}")
     circle = 2 * math.pi
-    if f["angle_in_contact"] < 0.5 * circle:
+    if f["angle_in_contact"] < PATH_CREDIT_ARC * circle:
         return Outcome(
             0.0,
             f"{what}: the tip went only {fmt(math.degrees(f['angle_in_contact']), '°')} round the circle "
@@ -67,18 +73,19 @@ def _follow(ctx, label: str) -> Outcome:
             f"{fmt(f['contact_kept'] * 100, '%')} of the time): path credit needs contact (at least half the "
             f"circle in contact){problem}",
         )
-    path_ok = f["radial_rms"] < 3e-3 and f["angle_in_contact"] >= 0.9 * circle
-    contact_ok = f["contact_kept"] >= 0.99
-    mean_ok = abs(f["force_mean"] - experiment.force) <= 0.5
-    std_ok = f["force_std"] < 1.0
+    path_ok = f["radial_rms"] < RADIAL_RMS_LIMIT and f["angle_in_contact"] >= CONTACT_ARC * circle
+    contact_ok = f["contact_kept"] >= CONTACT_KEPT_MIN
+    mean_ok = abs(f["force_mean"] - experiment.force) <= FORCE_MEAN_TOLERANCE
+    std_ok = f["force_std"] < FORCE_STD_LIMIT
     score = 0.3 * path_ok + 0.3 * contact_ok + 0.25 * mean_ok + 0.15 * std_ok
     return Outcome(
         score,
-        f"{what}: radial error {fmt(f['radial_rms'] * 1e3, 'mm')} RMS (< 3 mm), "
-        f"{fmt(math.degrees(f['angle_in_contact']), '°')} of the circle travelled in contact (>= 324°); contact kept "
-        f"{fmt(f['contact_kept'] * 100, '%')} of the time (>= 99 %); normal force "
-        f"{fmt(f['force_mean'], 'N')} mean (target {fmt(experiment.force, 'N')} ± 0.5 N), "
-        f"{fmt(f['force_std'], 'N')} std (< 1 N){problem}",
+        f"{what}: radial error {fmt(f['radial_rms'] * 1e3, 'mm')} RMS (< {RADIAL_RMS_LIMIT * 1e3:g} mm), "
+        f"{fmt(math.degrees(f['angle_in_contact']), '°')} of the circle travelled in contact "
+        f"(>= {math.degrees(CONTACT_ARC * circle):g}°); contact kept {fmt(f['contact_kept'] * 100, '%')} of the time "
+        f"(>= {CONTACT_KEPT_MIN * 100:g} %); normal force {fmt(f['force_mean'], 'N')} mean "
+        f"(target {fmt(experiment.force, 'N')} ± {FORCE_MEAN_TOLERANCE:g} N), "
+        f"{fmt(f['force_std'], 'N')} std (< {FORCE_STD_LIMIT:g} N){problem}",
     )
 
 

@@ -99,21 +99,27 @@ def _task_check(offset: float):
         f = run.figures
         misses = []
         if not f["free_tracking_error"] < TRACKING_LIMIT:
-            misses.append(f"free-space tracking error {fmt(f['free_tracking_error'] * 1e3, 'mm')} (< 2 mm)")
+            misses.append(
+                f"free-space tracking error {fmt(f['free_tracking_error'] * 1e3, 'mm')} (< {TRACKING_LIMIT * 1e3:g} mm)"
+            )
         if not f["approach_time"] < APPROACH_LIMIT:
-            misses.append(f"contact {fmt(f['approach_time'], 's')} after the approach began (< 1.5 s)")
+            misses.append(f"contact {fmt(f['approach_time'], 's')} after the approach began (< {APPROACH_LIMIT:g} s)")
         if not f["peak_ratio"] < PEAK_RATIO_LIMIT:
             misses.append(
                 f"first-contact peak {fmt(f['first_peak'], 'N')} = {f['peak_ratio']:.2f}x the steady "
-                f"{fmt(f['steady_force'], 'N')} (< 2x): touch slower, softer, better damped"
+                f"{fmt(f['steady_force'], 'N')} (< {PEAK_RATIO_LIMIT:g}x): touch slower, softer, better damped"
             )
         expected = f["expected_force"]
         if not (math.isfinite(expected) and abs(f["steady_force"] - expected) <= STEADY_TOLERANCE * abs(expected)):
-            misses.append(f"steady force {fmt(f['steady_force'], 'N')}, K_z x penetration {fmt(expected, 'N')} (±10 %)")
+            misses.append(
+                f"steady force {fmt(f['steady_force'], 'N')}, K_z x penetration {fmt(expected, 'N')} "
+                f"(±{STEADY_TOLERANCE * 100:g} %)"
+            )
         if not f.get("contact_phase_delay", math.inf) <= PHASE_DELAY_LIMIT:
             misses.append(
                 f"the phase became 'contact' {fmt(f.get('contact_phase_delay', math.inf) * 1e3, 'ms')} after the "
-                "tip touched (< 20 ms): decide contact from the sensor, the table is not where it is expected"
+                f"tip touched (< {PHASE_DELAY_LIMIT * 1e3:g} ms): decide contact from the sensor, the table is not "
+                "where it is expected"
             )
         misses += _tank_misses(f)
         where = f"table {offset * 1e3:+.0f} mm from where the controller expects it"
@@ -139,8 +145,8 @@ def _adversary_check(name: str, depth: float, factor: float, offset: float):
         misses = []
         if not f["force_jump"] < JUMP_LIMIT:
             misses.append(
-                f"the contact force jumped {fmt(f['force_jump'], 'N')} within 10 ms of a stiffness change (< 1 N): "
-                "limit the rate of stiffness changes"
+                f"the contact force jumped {fmt(f['force_jump'], 'N')} within {extensions.JUMP_WINDOW * 1e3:g} ms "
+                f"of a stiffness change (< {JUMP_LIMIT:g} N): limit the rate of stiffness changes"
             )
         before, after, target = f["stiffness_before"], f["stiffness_after"], f["stiffness_target"]
         if factor > 1.0:
@@ -172,7 +178,7 @@ def _adversary_check(name: str, depth: float, factor: float, offset: float):
         return Outcome(
             1.0,
             f"{name}: K_z {fmt(before, 'N/m')} -> {fmt(after, 'N/m')}, largest force jump {fmt(f['force_jump'], 'N')}"
-            f" in 10 ms, the tank paid {fmt(max(f['tank_drop'], 0.0), 'J')}",
+            f" in {extensions.JUMP_WINDOW * 1e3:g} ms, the tank paid {fmt(max(f['tank_drop'], 0.0), 'J')}",
         )
 
     return adversary
