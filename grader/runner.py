@@ -190,6 +190,15 @@ class Context:
             results.append({"value": value, "recomputed": item.get("recomputed") is True})
         return results
 
+    def call(self, function: str, items: list[dict], variant: dict | None = None, shape=None) -> list[dict]:
+        """``function(model, data, *item["args"])`` of the student's code at each item's state (``qpos``, default
+        home), in the scene ``variant``: results as :meth:`query`'s. For a check module that needs no operation of
+        its own in the student's process (``op_call`` in :mod:`forcelab.runtime.harness`)."""
+        message = {"op": "call", "function": function, "items": items, "variant": variant}
+        if shape is not None:
+            message["shape"] = list(shape)
+        return self.query(message)
+
     def run(self, experiment: experiments.Experiment, keep: str | None = None) -> Run:
         """Run ``experiment`` with the student's code, replay it here, and measure it (cached per experiment)."""
         spec = experiment.spec()

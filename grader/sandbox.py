@@ -32,6 +32,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+import forcelab
 from forcelab import experiments, scene, sim
 from forcelab.runtime import wire
 from grader import reference
@@ -74,6 +75,9 @@ def _limit_resources(limits: Limits):
     return apply
 
 
+FORCELAB_HOME = Path(forcelab.__file__).resolve().parent.parent  # the folder holding the grader's forcelab package
+
+
 def _worker_environment(workdir: str) -> dict:
     keep = {k: os.environ[k] for k in ("PATH", "LANG", "LC_ALL", "MUJOCO_GL", "VIRTUAL_ENV") if k in os.environ}
     return keep | {
@@ -85,6 +89,9 @@ def _worker_environment(workdir: str) -> dict:
         "OPENBLAS_NUM_THREADS": "1",
         "MKL_NUM_THREADS": "1",
         "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
+        # the student's process runs this grader's own lab library (its manifest, its runtime) wherever the grader
+        # imported it from: an install, or a checkout on PYTHONPATH (never another forcelab installed beside it)
+        "PYTHONPATH": str(FORCELAB_HOME),
     }
 
 

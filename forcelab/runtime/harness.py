@@ -251,6 +251,26 @@ class Harness:
             )
         return {"results": results}
 
+    def op_call(self, message):
+        """The student's function ``message["function"](model, data, *item["args"])`` at each item's state.
+
+        A generic query, for a check module that needs no operation of its own: each item gives ``qpos``
+        (default: the home keyframe) and ``args``; a result must be a float array of ``message["shape"]``
+        (when given).
+        """
+        model = self.model(message.get("variant"))
+        name = message["function"]
+        function = self.namespace.get(name)
+        if function is None:
+            return {"missing": name}
+        shape = tuple(message["shape"]) if message.get("shape") is not None else None
+        results = []
+        for item in message["items"]:
+            data = self._state(model, item.get("qpos", model.key(scene.HOME_KEY).qpos))
+            args = list(item.get("args", []))
+            results.append(self._call(lambda d=data, a=args: function(model, d, *a), f"{name}(...)", shape))
+        return {"results": results}
+
     def op_impedance_query(self, message):
         """Call one ImpedanceController method at given states."""
         model = self.model(message.get("variant"))
