@@ -125,3 +125,11 @@ def test_grading_in_process_gives_the_isolated_grade_substitutes_included(bank, 
     for name in criteria:
         assert in_process["criteria"][name] == isolated["criteria"][name], name
     assert any("reference ForceController" in note for note in in_process["criteria"]["surface_following"]["notes"])
+
+
+def test_the_bank_gets_the_golden_grades(bank):
+    """Every variant's total, criterion scores and maxima, check scores and messages, notes: as before the refactor
+    (tests/golden/bank.json, tests/golden_outputs.py)."""
+    from golden_outputs import assert_golden
+
+    assert_golden("bank", {name: first for name, (first, _) in bank.items()})

@@ -212,3 +212,21 @@ def test_validate_gives_100_for_the_instructor_notebooks_and_0_for_the_blank_rel
     lines = run.stdout.splitlines()
     assert "instructor source: 100/100 (expected 100) ok" in lines
     assert "blank release: 0/100 (expected 0) ok" in lines
+
+
+# -- the same outputs as before the refactor (tests/golden_outputs.py) ----------------------------------------
+
+
+@pytest.mark.slow
+def test_grade_and_validate_give_the_golden_outputs(runs):
+    """``forcelab grade --json`` of the reference (code files, notebooks, one notebook) and ``forcelab validate``'s
+    report are what they were before the refactor (tests/golden/cli.json)."""
+    from golden_outputs import assert_golden
+
+    assert_golden(
+        "cli",
+        {
+            "grade": {name: json.loads(runs[name].stdout) for name in ("solutions", "notebook", "notebooks")},
+            "validate": {"returncode": runs["validate"].returncode, "stdout": runs["validate"].stdout},
+        },
+    )

@@ -295,3 +295,15 @@ def test_a_submission_stopped_on_the_cluster_loses_every_criterion_of_its_own_as
     assert sorted(grade["criteria"]) == sorted(manifest.get(assignment).criterion_names), grade
     assert all(criterion["score"] == 0 for criterion in grade["criteria"].values())
     assert "longer than 5 s" in record["error"]
+
+
+# -- the same class as before the refactor (tests/golden_outputs.py) -------------------------------------------
+
+
+def test_the_example_class_gets_the_golden_gradebook_csv_and_records(local):
+    """Per student each autograder cell and the total in the gradebook, the exported CSV's rows and the grade
+    records of the local run: as before the refactor (tests/golden/example_class.json)."""
+    from golden_outputs import assert_golden
+
+    root = local["root"]
+    assert_golden("example_class", {"gradebook": gradebook_rows(root), "csv": csv_text(root), "records": grades(root)})
