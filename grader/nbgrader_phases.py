@@ -13,6 +13,11 @@ command (:func:`grader.coursedir.nbgrader_on_gradebook`, with the waits of
 feedback pages and ``grades.csv`` are those of the command line
 (``tests/test_grading_at_scale.py`` compares them).
 
+In such a process every nbgrader ``Gradebook`` of one gradebook URL shares
+one SQLAlchemy engine (:func:`share_gradebook_engines`): nbgrader makes a new
+engine for each of the half-dozen gradebooks a notebook opens, and each new
+engine compiled every SQL statement again (a quarter of the gradebook phase).
+
 Two differences from ``NbGraderAPI``'s own methods, both about a long-lived
 process: nbgrader's log goes into the result only (as the command's stderr
 did), never to this process's terminal; and an interrupt
@@ -93,6 +98,31 @@ def _start(app) -> tuple[bool, str]:
     return succeeded, buffer.getvalue()
 
 
+_ENGINES: dict = {}  # {(gradebook URL, engine options): the SQLAlchemy engine of this process}
+
+
+def _shared_engine(url, **options):
+    """``sqlalchemy.create_engine`` once per URL and options in this process (its compiled statements kept).
+
+    nbgrader's ``Gradebook.close`` disposes of the engine's pool: the engine
+    stays usable (a new pool, the same statement cache), and connections that
+    another open ``Gradebook`` holds are closed when it returns them.
+    """
+    import sqlalchemy
+
+    key = (str(url), tuple(sorted(options.items())))
+    if key not in _ENGINES:
+        _ENGINES[key] = sqlalchemy.create_engine(url, **options)
+    return _ENGINES[key]
+
+
+def share_gradebook_engines() -> None:
+    """From now on, nbgrader's gradebooks in this process share an engine per URL (see :func:`_shared_engine`)."""
+    import nbgrader.api
+
+    nbgrader.api.create_engine = _shared_engine
+
+
 class InProcess:
     """nbgrader's API on one course, loaded once; :meth:`run` takes the command line's arguments."""
 
@@ -111,6 +141,7 @@ class InProcess:
         self.config.CourseDirectory.root = str(self.course_root)
         self.coursedir = CourseDirectory(config=self.config, root=str(self.course_root))
         self.api = NbGraderAPI(self.coursedir, config=self.config)
+        share_gradebook_engines()
 
     def run(self, *arguments: str) -> Completed:
         """``nbgrader autograde A --student=S [--notebook=N] --force``, ``generate_feedback A --student=S

@@ -12,12 +12,15 @@ comes from the grader's process, never from anything the student's code printed.
 
 from __future__ import annotations
 
+import traceback
 from pathlib import Path
 
+import jsonschema
 from nbformat.v4 import new_output
-from nbgrader.api import MissingEntry
 from nbgrader.coursedir import CourseDirectory
-from nbgrader.preprocessors import DeduplicateIds, NbGraderPreprocessor, OverwriteCells
+from nbgrader.nbgraderformat import MetadataValidator, SchemaTooNewError, SchemaTooOldError, ValidationError
+from nbgrader.nbgraderformat.common import BaseMetadataValidator
+from nbgrader.preprocessors import CheckCellMetadata, DeduplicateIds, NbGraderPreprocessor, OverwriteCells
 from nbgrader.utils import is_grade
 
 from forcelab import manifest
@@ -72,6 +75,10 @@ class RestoreDeletedCells(OverwriteCells):
     earlier cell of the source that the submitted notebook still has (or first).
     """
 
+    def preprocess(self, nb, resources):
+        self._source_cell_names = None  # this notebook's, read from the gradebook once (not once per cell)
+        return super().preprocess(nb, resources)
+
     def preprocess_cell(self, cell, resources, cell_index):
         """A cell whose grade_id is not this notebook's (pasted from another notebook) becomes an ordinary cell.
 
@@ -80,9 +87,10 @@ class RestoreDeletedCells(OverwriteCells):
         """
         grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
         if grade_id is not None:
-            try:
-                self.gradebook.find_source_cell(grade_id, self.notebook_id, self.assignment_id)
-            except MissingEntry:
+            if self._source_cell_names is None:
+                source = self.gradebook.find_notebook(self.notebook_id, self.assignment_id)
+                self._source_cell_names = {source_cell.name for source_cell in source.source_cells}
+            if grade_id not in self._source_cell_names:
                 self.log.warning("Cell %r is not one of this notebook's: treated as an ordinary cell", grade_id)
                 del cell.metadata["nbgrader"]
                 return cell, resources
@@ -127,3 +135,62 @@ class DropDuplicateIds(DeduplicateIds):
         if cell.metadata.get("nbgrader", None) == {}:
             del cell.metadata["nbgrader"]
         return cell, resources
+
+
+_COMPILED_SCHEMAS: dict = {}  # {nbgrader metadata schema version: its compiled jsonschema validator}
+
+
+def _compiled_schema(schema_version: int, schema: dict):
+    """nbgrader's cell-metadata JSON schema (of one version: one file), checked and compiled once per process.
+
+    ``jsonschema.validate`` does both for every cell.
+    """
+    if schema_version not in _COMPILED_SCHEMAS:
+        validator_class = jsonschema.validators.validator_for(schema)
+        validator_class.check_schema(schema)
+        _COMPILED_SCHEMAS[schema_version] = validator_class(schema)
+    return _COMPILED_SCHEMAS[schema_version]
+
+
+class _SchemaCompiledOnce(BaseMetadataValidator):
+    """``BaseMetadataValidator.validate_cell`` with the compiled schema: the same checks, errors and messages."""
+
+    def validate_cell(self, cell) -> None:
+        if "nbgrader" not in cell.metadata:
+            return
+        schema = cell.metadata["nbgrader"].get("schema_version", 0)
+        if schema < self.schema_version:
+            raise SchemaTooOldError(
+                f"Outdated schema version: {schema} (expected {self.schema_version})", schema, self.schema_version
+            )
+        if schema > self.schema_version:
+            raise SchemaTooNewError(
+                f"Schema version is too new: {schema} (expected {self.schema_version})", schema, self.schema_version
+            )
+        compiled = _compiled_schema(self.schema_version, self.schema)
+        error = jsonschema.exceptions.best_match(compiled.iter_errors(cell.metadata["nbgrader"]))
+        if error is not None:  # what jsonschema.validate raises
+            raise error
+
+
+class _MetadataValidatorCompiled(MetadataValidator, _SchemaCompiledOnce):
+    """nbgrader's metadata validator (its version's checks) over :class:`_SchemaCompiledOnce`."""
+
+
+class CheckCellMetadataCompiled(CheckCellMetadata):
+    """nbgrader's ``CheckCellMetadata`` with its JSON schema compiled once per process, not checked for every cell.
+
+    ``jsonschema.validate`` checks the schema itself against its meta-schema
+    before each cell's metadata: two thirds of nbgrader's autograde time of a
+    notebook. The cells are validated as before, with the same errors.
+    """
+
+    def preprocess(self, nb, resources):
+        try:
+            _MetadataValidatorCompiled().validate_nb(nb)
+        except ValidationError:
+            self.log.error(traceback.format_exc())
+            message = "Notebook failed to validate; the nbgrader metadata may be corrupted."
+            self.log.error(message)
+            raise ValidationError(message)  # noqa: B904 - as nbgrader's CheckCellMetadata raises it
+        return nb, resources

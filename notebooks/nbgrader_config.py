@@ -14,7 +14,6 @@ the grades into the gradebook as usual.
 from nbconvert.preprocessors import ClearMetadataPreprocessor
 from nbgrader.preprocessors import (
     AssignLatePenalties,
-    CheckCellMetadata,
     ClearOutput,
     IgnorePattern,
     LimitOutput,
@@ -23,7 +22,12 @@ from nbgrader.preprocessors import (
 )
 
 from grader.feedback_html import OfflineMathHTMLExporter
-from grader.nbgrader_plugin import DropDuplicateIds, GradeWithForceLab, RestoreDeletedCells
+from grader.nbgrader_plugin import (
+    CheckCellMetadataCompiled,
+    DropDuplicateIds,
+    GradeWithForceLab,
+    RestoreDeletedCells,
+)
 
 c = get_config()  # noqa: F821 - provided by nbgrader when it loads this file
 
@@ -35,14 +39,15 @@ c.ClearSolutions.text_stub = "YOUR ANSWER HERE"
 
 # A deleted autograder cell is put back from the gradebook (it would otherwise score NULL, silently).
 # RestoreDeletedCells is nbgrader's OverwriteCells with that step fixed for cells below a read-only cell;
-# DropDuplicateIds is its DeduplicateIds without the leftover that fails a notebook with a pasted cell.
+# DropDuplicateIds is its DeduplicateIds without the leftover that fails a notebook with a pasted cell;
+# CheckCellMetadataCompiled is its CheckCellMetadata with the JSON schema compiled once, not for every cell.
 c.OverwriteCells.add_missing_cells = True
 c.Autograde.sanitize_preprocessors = [
     ClearOutput,
     DropDuplicateIds,
     OverwriteKernelspec,
     RestoreDeletedCells,
-    CheckCellMetadata,
+    CheckCellMetadataCompiled,
 ]
 
 c.Autograde.autograde_preprocessors = [
@@ -52,7 +57,7 @@ c.Autograde.autograde_preprocessors = [
     LimitOutput,
     SaveAutoGrades,
     AssignLatePenalties,
-    CheckCellMetadata,
+    CheckCellMetadataCompiled,
 ]
 
 # Feedback HTML with its math typeset as MathML when it is generated: it reads the same offline

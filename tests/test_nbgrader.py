@@ -433,6 +433,34 @@ def test_feedback_math_is_typeset_when_generated_and_needs_no_network(course_roo
     assert 'display="block"' in force  # the selection-matrix law, $$S_f = ...$$, is a displayed formula
 
 
+def test_feedback_pages_are_those_nbconverts_own_html_exporter_writes(course_root, graded, tmp_path):
+    """The faster exporter (cells parsed once, highlighting remembered) writes nbconvert's pages byte for byte.
+
+    The course's pages are made again, in a copy of it, by nbgrader with
+    nbconvert's ``HTMLExporter`` (and the same offline math) as its exporter.
+    """
+    from nbconvert.exporters import HTMLExporter
+
+    from grader import feedback_html, nbgrader_phases
+
+    class NbconvertsOwn(HTMLExporter):
+        def from_notebook_node(self, nb, resources=None, **kw):
+            output, resources = super().from_notebook_node(nb, resources=resources, **kw)
+            return feedback_html.offline_math(output), resources
+
+    copy = shutil.copytree(course_root, tmp_path / "course", ignore=shutil.ignore_patterns("feedback"))
+    runner = nbgrader_phases.InProcess(copy)
+    runner.config.GenerateFeedback.exporter_class = NbconvertsOwn
+    for student in STUDENTS:
+        if (copy / "autograded" / student / A).is_dir():
+            assert runner.run("generate_feedback", A, f"--student={student}", "--force").returncode == 0
+    pages = sorted(path.relative_to(course_root) for path in course_root.glob(f"feedback/*/{A}/*.html"))
+    assert pages == sorted(path.relative_to(copy) for path in copy.glob(f"feedback/*/{A}/*.html"))
+    assert len(pages) >= 5 * 6
+    for page in pages:
+        assert (copy / page).read_bytes() == (course_root / page).read_bytes(), page
+
+
 def test_feedback_text_is_html_escaped_once(course_root, graded):
     """The grader's messages (with < and ±) read the same in the feedback page as in the record."""
     message = next(
@@ -663,3 +691,34 @@ def test_two_runs_at_once_leave_a_consistent_gradebook(course_root, graded):
     assert_gradebook_matches_records(course_root)
     assert sorted(row["student_id"] for row in csv_rows(course_root)) == list(STUDENTS)
     assert not list((course_root / ".forcelab" / "records" / A).glob(".*.tmp"))
+
+
+@pytest.mark.parametrize(
+    "metadata",
+    [
+        {"grade": True, "grade_id": "a", "locked": True, "points": 2, "schema_version": 3, "solution": False},
+        {"grade": True, "grade_id": "a", "locked": True, "points": "two", "schema_version": 3, "solution": False},
+        {"grade": True, "locked": True, "points": 2, "schema_version": 3, "solution": False},
+        {"grade": "yes", "grade_id": "a", "locked": True, "schema_version": 3, "solution": False},
+        {"grade": True, "grade_id": "a", "locked": True, "points": 2, "schema_version": 1, "solution": False},
+    ],
+)
+def test_the_compiled_metadata_check_passes_and_fails_cells_as_nbgraders_own(metadata):
+    """CheckCellMetadataCompiled (the schema compiled once) against nbgrader's CheckCellMetadata: the same errors."""
+    from nbgrader.nbgraderformat import MetadataValidator
+    from nbgrader.preprocessors import CheckCellMetadata
+
+    from grader.nbgrader_plugin import CheckCellMetadataCompiled, _MetadataValidatorCompiled
+
+    def outcome(check):
+        notebook = nbformat.v4.new_notebook(cells=[new_code_cell("x = 1", metadata={"nbgrader": dict(metadata)})])
+        try:
+            check(notebook)
+        except Exception as error:  # noqa: BLE001 - the error itself is compared
+            return type(error), str(error)
+        return None
+
+    validators = [outcome(v.validate_nb) for v in (MetadataValidator(), _MetadataValidatorCompiled())]
+    checks = [outcome(lambda nb, c=c: c.preprocess(nb, {})) for c in (CheckCellMetadata(), CheckCellMetadataCompiled())]
+    assert validators[0] == validators[1]
+    assert checks[0] == checks[1]
