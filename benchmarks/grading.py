@@ -23,7 +23,10 @@ It measures, in one run, and prints beside each target:
    with 2 workers, its phases (physics, gradebook, feedback, export) as its
    summary line reports them; nbgrader's phases of a few of them again, as
    commands (a process per student, as before) and through its API (as
-   ``forcelab autograde`` runs them now); then the physics of a few of them again with 1 worker and with
+   ``forcelab autograde`` runs them now), and the CPU a student of those
+   phases in this process with nbgrader's own preprocessors, engines and
+   nbconvert's exporter (before) and with ForceLab's cuts (after), paired;
+   then the physics of a few of them again with 1 worker and with
    2, back to back, for the speed-up (``--full``: all), and on a real local
    Dask cluster (``dask scheduler`` + ``dask worker``) with 1 worker, then 2;
 3. control steps per second: bare ``mj_step``, the reference impedance loop
@@ -526,6 +529,84 @@ def nbgrader_api_phases(root: Path, students: list[str], jobs: int) -> dict:
     return {"gradebook": seconds_gradebook, "feedback": feedback, "export": export, "students": len(students)}
 
 
+@contextlib.contextmanager
+def nbgraders_own_ways(runner):
+    """``runner`` (an ``InProcess``) as nbgrader's API ran the phases before ForceLab's cuts, for the block.
+
+    nbgrader's ``CheckCellMetadata`` (the JSON schema checked for every cell),
+    a new SQLAlchemy engine for every gradebook, and nbconvert's own
+    ``HTMLExporter`` for the feedback (the same offline math).
+    """
+    import nbgrader.api
+    import sqlalchemy
+    from nbconvert.exporters import HTMLExporter
+    from nbgrader.preprocessors import CheckCellMetadata
+
+    from grader import feedback_html
+    from grader.nbgrader_plugin import CheckCellMetadataCompiled
+
+    class NbconvertsOwn(HTMLExporter):
+        def from_notebook_node(self, nb, resources=None, **kw):
+            output, resources = super().from_notebook_node(nb, resources=resources, **kw)
+            return feedback_html.offline_math(output), resources
+
+    config = runner.config
+    saved = (
+        list(config.Autograde.sanitize_preprocessors),
+        list(config.Autograde.autograde_preprocessors),
+        config.GenerateFeedback.exporter_class,
+        nbgrader.api.create_engine,
+    )
+
+    def own(preprocessors):
+        return [CheckCellMetadata if p is CheckCellMetadataCompiled else p for p in preprocessors]
+
+    config.Autograde.sanitize_preprocessors = own(saved[0])
+    config.Autograde.autograde_preprocessors = own(saved[1])
+    config.GenerateFeedback.exporter_class = NbconvertsOwn
+    nbgrader.api.create_engine = sqlalchemy.create_engine
+    try:
+        yield
+    finally:
+        config.Autograde.sanitize_preprocessors, config.Autograde.autograde_preprocessors = saved[0], saved[1]
+        config.GenerateFeedback.exporter_class, nbgrader.api.create_engine = saved[2], saved[3]
+
+
+def nbgrader_api_cpu_per_student(root: Path, students: list[str]) -> dict:
+    """CPU [s] a student of the gradebook and feedback phases in this process, nbgrader's own ways and ours.
+
+    Paired: each student but the first (whose turn loads what the process
+    keeps) goes through ours, then nbgrader's own ways; medians. Ours first,
+    so that its remembered cells are other students' only, as in a run. The
+    results are the same either way (tests/test_nbgrader.py).
+    """
+    from grader import gradebook, nbgrader_phases
+
+    runner = nbgrader_phases.InProcess(root)
+    spent = {way: {"gradebook": [], "feedback": []} for way in ("before", "after")}
+
+    def cpu(function, *args, **kwargs) -> float:
+        started = time.process_time()
+        function(*args, **kwargs)
+        return time.process_time() - started
+
+    def both(student, way):
+        spent[way]["gradebook"].append(cpu(gradebook.autograde_student, root, ASSIGNMENT, student, runner=runner))
+        completed = []
+        arguments = ("generate_feedback", ASSIGNMENT, f"--student={student}", "--force")
+        spent[way]["feedback"].append(cpu(lambda: completed.append(runner.run(*arguments))))
+        if completed[0].returncode != 0:
+            raise RuntimeError(f"generate_feedback failed: {completed[0].stderr[-2000:]}")
+
+    for index, student in enumerate(students):
+        both(student, "after")
+        with nbgraders_own_ways(runner):
+            both(student, "before")
+        if index == 0 and len(students) > 1:  # the first student's turn loaded the process: not counted
+            spent = {way: {"gradebook": [], "feedback": []} for way in ("before", "after")}
+    return {way: {phase: statistics.median(times) for phase, times in phases.items()} for way, phases in spent.items()}
+
+
 def dask_scaling(work: Path, root: Path, students: list[str], log_file: Path) -> dict:
     """The physics of ``students`` on a real local Dask cluster with one worker, then with two."""
     from grader import cluster
@@ -548,6 +629,7 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
     subset = students[:subset_size]
     before = nbgrader_command_line_phases(root, subset)  # nbgrader's phases: a command per student...
     after = nbgrader_api_phases(root, subset, 2)  # ...and its API, on the same records
+    cpu_per_student = nbgrader_api_cpu_per_student(root, subset)  # the API: nbgrader's own ways and ForceLab's
     # jobs=1 against jobs=2 on the same submissions, back to back (the load of the shared machine drifts)
     one = regrade_records(root, subset, 1, log_file)
     two_again = regrade_records(root, subset, 2, log_file)
@@ -598,6 +680,12 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
              f"autograde {ratio(phases['gradebook'], phases['students']):.2f} s + feedback "
              f"{ratio(phases['feedback'], phases['students']):.2f} s; export {phases['export']:.2f} s")
         )  # fmt: skip
+    for way, label in (("before", "nbgrader's own ways (before)"), ("after", "ForceLab's cuts (after)")):
+        phases = cpu_per_student[way]
+        rows.append(
+            (f"nbgrader's API, CPU per student, {label}", seconds(phases["gradebook"] + phases["feedback"]),
+             f"gradebook {phases['gradebook']:.2f} s + feedback {phases['feedback']:.2f} s (median, paired)")
+        )  # fmt: skip
     print_rows(rows)
     print(f"  the summary line of the jobs=2 run: {two['summary']}")
     runs = [two, one, two_again] + ([scaling["one"], scaling["two"]] if scaling else [])
@@ -606,6 +694,10 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
     print(f"  every submission graded 100/100: {full_marks}; failures: {problems or 'none'}")
     throughput = 60.0 * size / two["seconds"]
     per_student_now = ratio(p2["gradebook"] + p2["feedback"], size)
+    for phase in ("gradebook", "feedback"):
+        figures["targets"].append(
+            (f"2. {phase} phase per student (jobs=2 run)", f"{ratio(p2[phase], size):.2f} s", "", None)
+        )
     figures["targets"].append(
         (
             "2. class throughput at jobs=2",

@@ -11,7 +11,7 @@ script. Code cells and outputs are left as they are.
 It also makes the page faster without changing a byte of it. nbconvert's
 ``HTMLExporter`` re-parses every rendered page with BeautifulSoup (to add
 alternative text to images and focus to Lab cells) and writes it out again:
-two thirds of the time of a page. :func:`soup_pass` does the same pass one
+about 60 % of the time of a page. :func:`soup_pass` does the same pass one
 cell at a time and remembers the result of each cell's HTML, so a cell the
 class shares (the lab's text and code, the same in every student's
 notebook) is parsed once per process; the syntax highlighting of a cell's

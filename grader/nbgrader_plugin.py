@@ -181,7 +181,7 @@ class CheckCellMetadataCompiled(CheckCellMetadata):
     """nbgrader's ``CheckCellMetadata`` with its JSON schema compiled once per process, not checked for every cell.
 
     ``jsonschema.validate`` checks the schema itself against its meta-schema
-    before each cell's metadata: two thirds of nbgrader's autograde time of a
+    before each cell's metadata: a third of nbgrader's autograde time of a
     notebook. The cells are validated as before, with the same errors.
     """
 
