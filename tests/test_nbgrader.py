@@ -456,7 +456,7 @@ def test_feedback_pages_are_those_nbconverts_own_html_exporter_writes(course_roo
             assert runner.run("generate_feedback", A, f"--student={student}", "--force").returncode == 0
     pages = sorted(path.relative_to(course_root) for path in course_root.glob(f"feedback/*/{A}/*.html"))
     assert pages == sorted(path.relative_to(copy) for path in copy.glob(f"feedback/*/{A}/*.html"))
-    assert len(pages) >= 5 * 6
+    assert len(pages) >= 4 * 6  # every student with a notebook nbgrader could read
     for page in pages:
         assert (copy / page).read_bytes() == (course_root / page).read_bytes(), page
 
