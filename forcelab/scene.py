@@ -258,6 +258,11 @@ def ground_truth_withheld(function: str):
         _withheld_for = before
 
 
+def ground_truth_withheld_for() -> str | None:
+    """The student's function being graded inside :func:`ground_truth_withheld`, or None."""
+    return _withheld_for
+
+
 def tool_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ground truth per contact between the tool (geoms of ``end_effector``) and the table, in ``data.contact`` order.
 

@@ -180,10 +180,17 @@ def torque_limit_violation(model: mujoco.MjModel, trace: Trace) -> TorqueViolati
 
 
 class Recorder:
-    """Appends one row of ground truth per step; :meth:`trace` makes the arrays."""
+    """Appends one row of ground truth per step; :meth:`trace` makes the arrays.
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
+    With ``truth=False`` it keeps the torque commands and counts the steps only:
+    the student's process, whose state the grader never reads (it measures its own
+    replay), records no ground truth (:meth:`trace` is then unavailable).
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, truth: bool = True):
         self.model, self.data = model, data
+        self.truth = truth
+        self.steps = 0  # steps taken (= rows recorded when ``truth``)
         self.ee = model.body(scene.EE_BODY).id
         self.rows: list[tuple] = []
         self.requested: list[np.ndarray] = []  # every torque command, the faulting one included
@@ -201,7 +208,12 @@ class Recorder:
         return self.fault
 
     def sample(self, ctrl_requested: np.ndarray) -> None:
+        self.steps += 1
         data = self.data
+        if not self.truth:
+            if scene.ground_truth_withheld_for() is not None and (data.ncon or self.flat_tool):
+                scene.tool_contacts(self.model, data)  # raises, as recording the truth would (a function graded blind)
+            return
         if data.ncon:
             force, count = scene.tip_contact_force(self.model, data)
         else:
@@ -227,6 +239,8 @@ class Recorder:
         )
 
     def trace(self) -> Trace:
+        if not self.truth:
+            raise RuntimeError("this Recorder kept the torque commands only (truth=False)")
         nq, nu = self.model.nq, self.model.nu
         if not self.rows:
             empty = np.zeros((0,))
@@ -267,7 +281,7 @@ def recording(model: mujoco.MjModel, data: mujoco.MjData, recorder: Recorder, ma
         if d is not data:
             return original(m, d, nstep)
         for _ in range(int(nstep)):
-            if max_steps is not None and len(recorder.rows) >= max_steps:
+            if max_steps is not None and recorder.steps >= max_steps:
                 raise StepLimitExceeded(f"more than {max_steps} simulation steps")
             requested = np.array(d.ctrl, dtype=float)
             fault = recorder.check(requested)

@@ -361,7 +361,7 @@ class Harness:
         episode = experiment.episode
         self.variant = episode.variant.as_dict()
         model, data = sim.start(episode)
-        self.recorder = recorder = sim.Recorder(model, data)
+        self.recorder = recorder = sim.Recorder(model, data, truth=False)  # the grader measures its replay
         error = None
         returned = None
         try:
@@ -443,10 +443,10 @@ def make_remote_force_controller(harness: Harness):
 
         def _call(self, method, *args):
             recorder = harness.recorder
-            rows = recorder.rows if recorder is not None else []
-            stepped = recorder.requested[self._sent : len(rows)] if recorder is not None else []
+            steps = recorder.steps if recorder is not None else 0
+            stepped = recorder.requested[self._sent : steps] if recorder is not None else []
             pending = np.array(stepped).reshape(-1, self.model.nu)
-            object.__setattr__(self, "_sent", len(rows))
+            object.__setattr__(self, "_sent", steps)
             result = harness.channel.call_grader(
                 {"target": "ForceController", "method": method, "args": list(args), "pending_ctrl": pending}
             )
@@ -473,9 +473,9 @@ def make_remote_force_controller(harness: Harness):
         def get_measured_force(self, *extra_args, **extra_kwargs):
             self._extras("get_measured_force", extra_args, extra_kwargs)
             ahead = self.__dict__.get("_ahead")
-            rows = harness.recorder.rows if harness.recorder is not None else []
-            last = harness.recorder.requested[len(rows) - 1] if rows else None
-            if ahead is not None and len(rows) == ahead[0] == self._sent + 1 and np.array_equal(last, ahead[1]):
+            steps = harness.recorder.steps if harness.recorder is not None else 0
+            last = harness.recorder.requested[steps - 1] if steps else None
+            if ahead is not None and steps == ahead[0] == self._sent + 1 and np.array_equal(last, ahead[1]):
                 return ahead[2].copy()  # that step stays pending: the grader's mirror already took it
             return np.array(self._call("get_measured_force"), dtype=float)
 
