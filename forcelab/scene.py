@@ -258,11 +258,6 @@ def ground_truth_withheld(function: str):
         _withheld_for = before
 
 
-def ground_truth_withheld_for() -> str | None:
-    """The student's function being graded inside :func:`ground_truth_withheld`, or None."""
-    return _withheld_for
-
-
 def tool_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ground truth per contact between the tool (geoms of ``end_effector``) and the table, in ``data.contact`` order.
 
@@ -271,13 +266,23 @@ def tool_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarra
     contact position, world); ``geoms`` (n,), the tool geom of each contact.
     Raises :class:`GroundTruthWithheld` inside :func:`ground_truth_withheld`.
     """
+    return contacts_between(model, data, model.geom(TABLE_GEOM).id, model.body(EE_BODY).id)
+
+
+def refuse_if_withheld() -> None:
+    """Raise :class:`GroundTruthWithheld` inside :func:`ground_truth_withheld` (what :func:`tool_contacts` does)."""
     if _withheld_for is not None:
         raise GroundTruthWithheld(
             f"{_withheld_for} called forcelab.scene's ground truth (tool_contacts), which is what it is to compute: "
             "read each contact with mujoco.mj_contactForce and rotate it to world axes (contact.frame)"
         )
-    table = model.geom(TABLE_GEOM).id
-    ee = model.body(EE_BODY).id
+
+
+def contacts_between(
+    model: mujoco.MjModel, data: mujoco.MjData, table: int, ee: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`tool_contacts` with the table geom's and the tool body's ids given (a recorder's, at every step)."""
+    refuse_if_withheld()
     forces, points, geoms = [], [], []
     wrench_contact = np.zeros(6)
     for i in range(data.ncon):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 from collections.abc import Callable
 
 import mujoco
@@ -124,7 +125,7 @@ def torque_fault(model: mujoco.MjModel, ctrl_requested: np.ndarray, time: float,
     ``bounds`` is accepted for the callers that pass :func:`torque_bounds`; a finite
     command out of range is applied saturated and is not a fault.
     """
-    if np.all(np.isfinite(ctrl_requested)):
+    if all(map(math.isfinite, np.asarray(ctrl_requested, dtype=float).tolist())):  # per step: cheaper than numpy's
         return None
     for joint, value in enumerate(np.asarray(ctrl_requested, dtype=float)):
         if not np.isfinite(value):
@@ -192,6 +193,7 @@ class Recorder:
         self.truth = truth
         self.steps = 0  # steps taken (= rows recorded when ``truth``)
         self.ee = model.body(scene.EE_BODY).id
+        self._table = model.geom(scene.TABLE_GEOM).id
         self.rows: list[tuple] = []
         self.requested: list[np.ndarray] = []  # every torque command, the faulting one included
         self.fault: str | None = None
@@ -211,15 +213,16 @@ class Recorder:
         self.steps += 1
         data = self.data
         if not self.truth:
-            if scene.ground_truth_withheld_for() is not None and (data.ncon or self.flat_tool):
-                scene.tool_contacts(self.model, data)  # raises, as recording the truth would (a function graded blind)
+            if data.ncon or self.flat_tool:
+                scene.refuse_if_withheld()  # raises, as recording the truth would, for a function graded blind
             return
-        if data.ncon:
-            force, count = scene.tip_contact_force(self.model, data)
+        if data.ncon or self.flat_tool:
+            forces, points, geoms = scene.contacts_between(self.model, data, self._table, self.ee)
+        if data.ncon:  # what scene.tip_contact_force gives, without looking the ids up at every step
+            force, count = forces.sum(axis=0), len(forces)
         else:
             force, count = np.zeros(3), 0
         if self.flat_tool:
-            forces, points, geoms = scene.tool_contacts(self.model, data)
             per_foot_force, per_foot_point = np.zeros((len(self._feet), 3)), np.zeros((len(self._feet), 3))
             for force_world, point_world, geom in zip(forces, points, geoms):
                 per_foot_force[self._feet.index(geom)] += force_world
