@@ -13,7 +13,9 @@ code and the grader; ``tests/test_scene.py`` fails when one goes missing.
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import copy
 import dataclasses
 import os
 from pathlib import Path
@@ -84,9 +86,32 @@ class SceneVariant:
 NOMINAL = SceneVariant()
 
 
+MODELS_KEPT = 32  # compiled scenes kept by :func:`load_model` (the variants of one criterion's checks)
+_compiled: collections.OrderedDict[tuple, mujoco.MjModel] = collections.OrderedDict()
+
+
 def load_model(variant: SceneVariant | dict | None = None) -> mujoco.MjModel:
-    """Compile the scene, optionally changed as ``variant`` says."""
+    """Compile the scene, optionally changed as ``variant`` says.
+
+    Every call returns a model of its own: a copy (``mj_copyModel``, bit-identical in
+    simulation) of the one compiled the first time for that variant and asset file.
+    """
     variant = variant if isinstance(variant, SceneVariant) else SceneVariant.from_dict(variant)
+    path = ASSET_DIR / (variant.asset or SCENE_ASSET)
+    try:  # the start posture is not compiled in: variants that differ only there share a model
+        key = (dataclasses.replace(variant, name="", home_offset=None), str(path), path.stat().st_mtime_ns)
+        hash(key)
+    except (OSError, TypeError):  # no such file (compiling says so), or a variant built with lists
+        return _compile(variant)
+    if key not in _compiled:
+        _compiled[key] = _compile(variant)
+        while len(_compiled) > MODELS_KEPT:
+            _compiled.popitem(last=False)
+    _compiled.move_to_end(key)
+    return copy.copy(_compiled[key])
+
+
+def _compile(variant: SceneVariant) -> mujoco.MjModel:
     spec = mujoco.MjSpec.from_file(str(ASSET_DIR / (variant.asset or SCENE_ASSET)))
     table_geom = spec.geom(TABLE_GEOM)
     table_body = spec.body(TABLE_BODY)
