@@ -5,6 +5,7 @@ this script puts it there for its own subprocesses)::
 
     .venv/bin/python benchmarks/grading.py            # everything: ~10 min on 2 quiet cores, more under load
     .venv/bin/python benchmarks/grading.py --only 3,4 # some sections only
+    .venv/bin/python benchmarks/grading.py --only 1 --baseline 4a0b1c4  # CPU per check, that commit against this one
 
 It measures, in one run, and prints beside each target:
 
@@ -17,7 +18,9 @@ It measures, in one run, and prints beside each target:
    ``nbgrader autograde`` of a one-cell assignment run by nbgrader's own
    ``Execute`` preprocessor;
    and the CPU time (the grader's process and the student's) of each
-   criterion and of each check;
+   criterion and of each check; with ``--baseline COMMIT``, that CPU time
+   before (COMMIT's code, from ``git archive``, in both processes) and after
+   (this checkout's), the two measured in turn ``--repeat`` times (medians);
 2. a class of copies of that submission (each with one comment line changed,
    so every submission hash differs) through ``grader.course.autograde``
    with 2 workers, its phases (physics, gradebook, feedback, export) as its
@@ -49,7 +52,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import cProfile
-import dataclasses
 import json
 import os
 import pstats
@@ -80,6 +82,9 @@ from grader.nbgrader_plugin import records_dir  # noqa: E402
 from grader.rubric import CRITERIA  # noqa: E402
 from grader.runner import Context, run_criterion  # noqa: E402
 from grader.sandbox import Sandbox  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from cpu_per_check import cpu_per_check  # noqa: E402
 
 ASSIGNMENT = course.ASSIGNMENT
 TRIVIAL_ASSIGNMENT = "one_cell"
@@ -312,51 +317,58 @@ def nbgrader_trivial(work: Path, repeat: int = 3) -> dict:
     return {"seconds": statistics.median(times), "all": times}
 
 
-def _process_cpu_seconds(pid: int | None) -> float:
-    """[s] user + system CPU of a live process (0 when there is none)."""
-    if pid is None:
-        return 0.0
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+def checkout_of(commit: str, folder: Path) -> Path:
+    """The repository's files at ``commit`` (``git archive``) in ``folder``: the code to compare with."""
+    folder.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+    return folder
 
 
-def cpu_per_check(loaded: submission.Submission) -> dict:
-    """{criterion: {check: (grader CPU [s], student process CPU [s])}} of one isolated grading.
+def cpu_per_check_of(checkout: Path, notebooks: Path) -> dict:
+    """:func:`cpu_per_check` of ``notebooks`` graded by ``checkout``'s code (both processes), in a fresh Python."""
+    command = [sys.executable, str(Path(__file__).with_name("cpu_per_check.py")), str(checkout), str(notebooks)]
+    completed = subprocess.run(command, check=True, capture_output=True, text=True, cwd=checkout)
+    return json.loads(completed.stdout.strip().splitlines()[-1])
 
-    Each criterion runs as :func:`grader.grade.grade` runs it (a fresh
-    sandbox, the same checks in order); the student's process is read from
-    /proc before and after each check, the grader's with ``time.process_time``.
-    """
-    out: dict[str, dict[str, tuple[float, float]]] = {}
-    for name in CRITERIA:
-        spent: dict[str, tuple[float, float]] = {}
 
-        def measured(check, spent=spent):
-            def function(ctx):
-                ctx.sandbox.ensure_started()
-                process = getattr(ctx.sandbox, "_process", None)
-                pid = process.pid if process is not None else None
-                own, student = time.process_time(), _process_cpu_seconds(pid)
-                try:
-                    return check.function(ctx)
-                finally:
-                    spent[check.name] = (time.process_time() - own, _process_cpu_seconds(pid) - student)
+def paired_cpu_per_check(checkout: Path, notebooks: Path, repeat: int) -> tuple[dict, dict]:
+    """(before, after): the median CPU per check, ``checkout``'s and this one's, runs taken in turn ``repeat`` times."""
+    runs: dict[str, list[dict]] = {"before": [], "after": []}
+    for _ in range(repeat):
+        runs["before"].append(cpu_per_check_of(checkout, notebooks))
+        runs["after"].append(cpu_per_check_of(ROOT, notebooks))
 
-            return dataclasses.replace(check, function=function)
+    def median(samples: list[dict]) -> dict:
+        return {
+            name: {
+                check: tuple(statistics.median(sample[name][check][i] for sample in samples) for i in (0, 1))
+                for check in samples[0][name]
+            }
+            for name in samples[0]
+        }
 
-        parts = substitutes.for_parts(set())
-        with Sandbox(loaded.modules_for(grade.CRITERION_MODULES[name]), parts, None, True) as sandbox:
-            sandbox.submission = loaded
-            start_own = time.process_time()
-            sandbox.ensure_started()
-            start_student = _process_cpu_seconds(sandbox._process.pid if sandbox._process else None)
-            spent["(start and load the student's code)"] = (time.process_time() - start_own, start_student)
-            run_criterion(name, CRITERIA[name], [measured(c) for c in grade.checks_of(name)], sandbox)
-        out[name] = spent
-    return out
+    return median(runs["before"]), median(runs["after"])
+
+
+def print_cpu_before_after(before: dict, after: dict, commit: str, repeat: int) -> None:
+    """Per criterion and check: grader + student CPU before (``commit``) and after (this checkout), and the ratio."""
+    print(f"  CPU per criterion and check (isolated, grader + student), median of {repeat} runs of each, in turn")
+    print(f"  {'':<64}{'before':>9}{'after':>9}{'after/before':>14}")
+    print(f"  {'':<64}{commit[:8]:>9}{'this':>9}")
+
+    def row(label, old, new):
+        print(f"  {label:<64}{old:>8.2f}s{new:>8.2f}s{ratio(new, old):>13.2f}x")
+
+    for name in after:
+        old_checks, new_checks = before.get(name, {}), after[name]
+        row(name, sum(map(sum, old_checks.values())), sum(map(sum, new_checks.values())))
+        for check, spent in new_checks.items():
+            if check in old_checks:
+                row(f"  {check[:60]}", sum(old_checks[check]), sum(spent))
+    old_total = sum(sum(v) for checks in before.values() for v in checks.values())
+    new_total = sum(sum(v) for checks in after.values() for v in checks.values())
+    row("whole submission", old_total, new_total)
 
 
 def print_cpu_per_check(spent: dict) -> None:
@@ -371,7 +383,7 @@ def print_cpu_per_check(spent: dict) -> None:
     print(f"  {'whole submission':<64}{'':>18}{total:>8.2f}s")
 
 
-def section_one(work: Path, notebooks: Path, figures: dict) -> None:
+def section_one(work: Path, notebooks: Path, figures: dict, baseline: str | None = None, repeat: int = 3) -> None:
     print_section("1. One submission (the reference solution, 6 notebooks)")
     loaded = submission.load(notebooks)
     cli = grade_with_cli(notebooks)
@@ -400,6 +412,14 @@ def section_one(work: Path, notebooks: Path, figures: dict) -> None:
     )
     print("  ((a) forcelab grade --json prints no per-criterion times: its whole-command time is below)\n")
     print_cpu_per_check(spent)
+    if baseline:
+        print()
+        before, after = paired_cpu_per_check(checkout_of(baseline, work / "baseline"), notebooks, repeat)
+        print_cpu_before_after(before, after, baseline, repeat)
+        old_total = sum(sum(v) for checks in before.values() for v in checks.values())
+        new_total = sum(sum(v) for checks in after.values() for v in checks.values())
+        change = f"{old_total:.2f} -> {new_total:.2f} s, {ratio(new_total, old_total):.2f} x"
+        figures["targets"].append((f"1. CPU per submission, this checkout against {baseline[:8]}", change, "", None))
     print()
     rows = [
         ("(a) forcelab grade --json, whole command", seconds(cli["seconds"]), f"score {cli['total']:g}/100"),
@@ -1098,6 +1118,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-dask", action="store_true", help="section 2 without the local Dask cluster")
     parser.add_argument("--profile", action="store_true", help="also profile one in-process grading")
     parser.add_argument("--keep", action="store_true", help="keep the temporary courses")
+    parser.add_argument(
+        "--baseline", metavar="COMMIT", help="section 1 also measures the CPU per check of COMMIT's code, paired"
+    )
+    parser.add_argument("--repeat", type=int, default=3, help="paired runs of each for --baseline (medians)")
     args = parser.parse_args(argv)
     sections = {int(part) for part in args.only.split(",") if part.strip()}
 
@@ -1109,7 +1133,7 @@ def main(argv: list[str] | None = None) -> int:
         notebooks = write_reference_submission(work / "reference_submission")
         loaded = submission.load(notebooks)
         if 1 in sections:
-            section_one(work, notebooks, figures)
+            section_one(work, notebooks, figures, args.baseline, args.repeat)
         if 2 in sections:
             subset = args.class_size if args.full else min(args.subset, args.class_size)
             section_two(work, notebooks, args.class_size, subset, figures, dask=not args.no_dask)
