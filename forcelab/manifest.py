@@ -55,6 +55,9 @@ class StudentModule:
 
     name: str  # e.g. "impedance_controller" (built as impedance_controller.py)
     api: tuple[str, ...]  # the names the notebooks ask the student to define in it
+    graded_by: str = ""  # the criterion whose checks test this module's own code
+    # (api name, criterion) for the functions of this module another criterion's checks test
+    tested_by: tuple[tuple[str, str], ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,6 +192,20 @@ class Assignment:
                 return module.name
         return get(self.builds_on).module_defining(api_name) if self.builds_on else None
 
+    def criterion_testing(self, function: str, module: str) -> str | None:
+        """The criterion whose checks test ``function`` of this assignment's student module ``module`` (else None)."""
+        for student_module in self.modules:
+            if student_module.name == module:
+                return dict(student_module.tested_by).get(function, student_module.graded_by or None)
+        return None
+
+    def module_graded_by(self, criterion: str) -> str | None:
+        """The student module whose own code ``criterion`` grades (None: it grades no module of its own)."""
+        for student_module in self.modules:
+            if student_module.graded_by == criterion:
+                return student_module.name
+        return None
+
     def provider_assignment(self, part: Part) -> Assignment:
         """The assignment whose criterion ``part.provider`` decides the part: this one, or the one it builds on."""
         if part.provider in self.criterion_names or not self.builds_on:
@@ -220,9 +237,11 @@ LAB07 = Assignment(
                 "ImpedanceController",
                 "run_impedance_control",
             ),
+            graded_by="impedance",
+            tested_by=(("compute_jacobian", "jacobian"), ("sensor_wrench_world", "force_control")),
         ),
-        StudentModule("force_controller", ("ForceController", "run_force_control")),
-        StudentModule("surface_following", ("surface_following",)),
+        StudentModule("force_controller", ("ForceController", "run_force_control"), graded_by="force_control"),
+        StudentModule("surface_following", ("surface_following",), graded_by="surface_following"),
     ),
     parts=(
         Part(
@@ -331,14 +350,23 @@ LAB07_EXTENSIONS = Assignment(
         Notebook("10_multi_contact.ipynb", 10, STEP, "Multi-point contact", ("multi_contact",)),
     ),
     modules=(
-        StudentModule("admittance_controller", ("AdmittanceController", "run_admittance_control")),
-        StudentModule("variable_impedance", ("VariableImpedanceController", "run_variable_impedance")),
         StudentModule(
-            "force_estimation", ("MomentumObserver", "SensorlessForceController", "run_sensorless_force_control")
+            "admittance_controller", ("AdmittanceController", "run_admittance_control"), graded_by="admittance"
+        ),
+        StudentModule(
+            "variable_impedance",
+            ("VariableImpedanceController", "run_variable_impedance"),
+            graded_by="variable_impedance",
+        ),
+        StudentModule(
+            "force_estimation",
+            ("MomentumObserver", "SensorlessForceController", "run_sensorless_force_control"),
+            graded_by="sensorless_force",
         ),
         StudentModule(
             "multi_contact",
             ("contact_forces", "contact_points", "center_of_pressure", "MultiContactController", "run_multi_contact"),
+            graded_by="multi_contact",
         ),
     ),
     parts=(

@@ -23,10 +23,6 @@ from grader.submission import Submission, with_core_lab
 
 # {criterion: the student modules it loads} of the lab (a view of the manifest, for scripts)
 CRITERION_MODULES = {criterion.name: criterion.loads for criterion in manifest.LAB07.criteria}
-# Which criterion tests a function a later module may borrow (the rest of a module: its own criterion)
-OWNER = {"compute_jacobian": "jacobian", "sensor_wrench_world": "force_control"}
-MODULE_CRITERION = {"impedance_controller": "impedance", "force_controller": "force_control"}
-OWN_MODULE = {"force_control": "force_controller", "surface_following": "surface_following"}
 FAILED_WORDS = ("failed some of its own checks", "failed its own checks")
 
 
@@ -44,15 +40,24 @@ def _stand_in_note(part: manifest.Part, results: dict) -> str:
     return note
 
 
-def _borrowed_bug_notes(name: str, result: CriterionResult, sandbox: Sandbox, results: dict) -> list[str]:
-    """Notes naming the student's own functions that carried another criterion's bug into this one."""
-    if result.passed or name not in OWN_MODULE:
+def _borrowed_bug_notes(
+    assignment: manifest.Assignment, name: str, result: CriterionResult, sandbox: Sandbox, results: dict
+) -> list[str]:
+    """Notes naming the student's own functions that carried another criterion's bug into this one.
+
+    The functions are those the criterion's own module (``graded_by`` in the manifest) takes from the
+    student's other modules; the criterion testing each is the manifest's (``tested_by``, else the
+    module's ``graded_by``). A function of the core lab borrowed by an extension is not noted: the
+    extension's grading does not run the core lab's criteria (a failed core part is stood in for).
+    """
+    own_module = assignment.module_graded_by(name)
+    if result.passed or own_module is None:
         return []
-    report = sandbox.load_report.get(OWN_MODULE[name]) or {}
+    report = sandbox.load_report.get(own_module) or {}
     uses = report.get("uses") if isinstance(report, dict) else None
     by_owner: dict[str, list[str]] = {}
     for function, module in sorted((uses or {}).items()):
-        owner = OWNER.get(function, MODULE_CRITERION.get(module))
+        owner = assignment.criterion_testing(function, module)
         if owner is None or owner == name or function in sandbox.substitutes or owner not in results:
             continue
         if not results[owner].passed and not not_submitted(results[owner]):
@@ -62,8 +67,8 @@ def _borrowed_bug_notes(name: str, result: CriterionResult, sandbox: Sandbox, re
         failed = [check.name for check in results[owner].checks if check.score < check.max - 1e-9][:3]
         names = ", ".join(f"`{function}`" for function in functions)
         notes.append(
-            f"Your {OWN_MODULE[name]}.py uses your {names} from {manifest.LAB07.criterion(owner).notebook}, whose "
-            f"checks failed ({'; '.join(failed)}): your {manifest.LAB07.titles[name].lower()} really runs that code, "
+            f"Your {own_module}.py uses your {names} from {assignment.criterion(owner).notebook}, whose "
+            f"checks failed ({'; '.join(failed)}): your {assignment.titles[name].lower()} really runs that code, "
             "so a bug there can cost points here too."
         )
     return notes
@@ -157,8 +162,7 @@ def grade(
             confinement[name] = sandbox.confinement if isolated else "none (in-process)"
             if not_submitted(result):  # nothing of this criterion is there: nothing was stood in for
                 result.notes = [note for note in result.notes if note not in stand_in_notes]
-            if assignment is manifest.LAB07:
-                result.notes.extend(_borrowed_bug_notes(name, result, sandbox, results))
+            result.notes.extend(_borrowed_bug_notes(assignment, name, result, sandbox, results))
         failed |= parts_failed(name, failed_checks, assignment)
         results[name] = result
         if progress:

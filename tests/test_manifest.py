@@ -72,6 +72,13 @@ def test_an_assignment_is_consistent_with_itself(name):
         assert set(criterion.substitutable) <= parts, (
             f"{name}/{criterion.name} may substitute {set(criterion.substitutable) - parts}, which no Part declares"
         )
+    for module in assignment.modules:
+        assert module.graded_by in criteria, (
+            f"{name}: {module.name} is graded by the unknown criterion {module.graded_by!r}"
+        )
+        for function, tester in module.tested_by:
+            assert function in module.api, f"{name}: {module.name}'s tested_by names {function}, not in its api"
+            assert tester in criteria, f"{name}: {module.name}.{function} is tested by the unknown criterion {tester}"
     base = manifest.get(assignment.builds_on) if assignment.builds_on else None
     if base is not None:
         assert base.builds_on is None, f"{name} builds on {base.name}, which builds on another: one level only"
@@ -243,6 +250,9 @@ def _literal_groups(tree: ast.AST):
     for node in ast.walk(tree):
         if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
             yield [e.value for e in node.elts if isinstance(e, ast.Constant) and isinstance(e.value, str)]
+        elif isinstance(node, ast.Dict):  # {module: criterion} tables count as lists of modules too
+            elements = [*node.keys, *node.values]
+            yield [e.value for e in elements if isinstance(e, ast.Constant) and isinstance(e.value, str)]
 
 
 def test_only_the_manifest_lists_the_student_modules_and_the_notebooks():
@@ -283,3 +293,28 @@ def test_the_lab_library_does_not_import_the_grader_and_nothing_shipped_reaches_
             if path_to_tests:
                 offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} reaches into the tests folder")
     assert not offenders, "\n".join(offenders)
+
+
+def test_a_bug_carried_in_a_borrowed_function_is_noted_against_the_criterion_the_manifest_says_tests_it():
+    """Surface following's module takes pose_error (impedance's) and compute_jacobian (jacobian's) from the
+    student's impedance_controller.py: the note names the criterion that failed, found through the manifest."""
+    from grader import grade
+    from grader.rubric import CheckResult, CriterionResult
+
+    class LoadedSandbox:
+        substitutes: dict = {}
+        load_report = {"surface_following": {"uses": {"pose_error": "impedance_controller",
+                                                      "compute_jacobian": "impedance_controller"}}}  # fmt: skip
+
+    failed = CriterionResult("surface_following", 20.0, [CheckResult("tracks the circle", 0.0, 20.0, "off")])
+    impedance = CriterionResult("impedance", 25.0, [CheckResult("holds its pose", 0.0, 25.0, "drifts")])
+    jacobian = CriterionResult("jacobian", 15.0, [CheckResult("matches mj_jac", 15.0, 15.0, "ok")])
+    notes = grade._borrowed_bug_notes(
+        manifest.LAB07, "surface_following", failed, LoadedSandbox(), {"impedance": impedance, "jacobian": jacobian}
+    )
+    assert len(notes) == 1, notes
+    assert "`pose_error`" in notes[0] and "03_impedance_control.ipynb" in notes[0] and "holds its pose" in notes[0]
+    assert "compute_jacobian" not in notes[0], "the Jacobian passed its own checks: nothing to note for it"
+    assert manifest.LAB07.criterion_testing("compute_jacobian", "impedance_controller") == "jacobian"
+    assert manifest.LAB07.criterion_testing("pose_error", "impedance_controller") == "impedance"
+    assert manifest.LAB07_EXTENSIONS.criterion_testing("ForceController", "force_controller") is None
