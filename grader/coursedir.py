@@ -71,7 +71,7 @@ def nbgrader_on_gradebook(
     url = gradebook_url(course_root)
     deadline = time.monotonic() + gradebook_wait
     while True:
-        gradebook_lock.wait_until_free(url, max(0.0, deadline - time.monotonic()), log)
+        gradebook_lock.wait_until_free(url, gradebook_wait, log, deadline=deadline)
         if runner is not None:
             completed = runner.run(*arguments)
             if completed.returncode != 0 and storage.is_full(completed.stderr):

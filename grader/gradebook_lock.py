@@ -72,16 +72,23 @@ def _free(path: Path) -> bool:
         connection.close()
 
 
-def wait_until_free(url: str, seconds: float, log: Callable[[str], None] = print) -> None:
-    """Return once the gradebook at ``url`` can be written; after ``seconds`` [s] locked, :class:`GradebookLocked`."""
+def wait_until_free(
+    url: str, seconds: float, log: Callable[[str], None] = print, *, deadline: float | None = None
+) -> None:
+    """Return once the gradebook at ``url`` can be written; after ``seconds`` [s] locked, :class:`GradebookLocked`.
+
+    ``deadline``: the :func:`time.monotonic` time at which a wait that started
+    earlier (a retried step) ends; the message still quotes the whole wait, ``seconds``.
+    """
     path = sqlite_path(url)
     if path is None or not path.exists() or _free(path):
         return
+    left = seconds if deadline is None else max(0.0, deadline - time.monotonic())  # [s]
+    deadline = time.monotonic() + left
     log(
         f"the gradebook {path} is locked by another program (a formgrader, another nbgrader command, a database "
-        f"browser?): waiting up to {seconds:g} s for it"
+        f"browser?): waiting up to {left:.3g} s for it"
     )
-    deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         time.sleep(min(POLL_SECONDS, max(0.0, deadline - time.monotonic())))
         if _free(path):
@@ -94,7 +101,7 @@ def retry_while_locked(step: Callable[[], object], url: str, seconds: float, log
     """Run ``step`` (which writes the gradebook in this process); while it fails on the lock, wait and retry."""
     deadline = time.monotonic() + seconds
     while True:
-        wait_until_free(url, max(0.0, deadline - time.monotonic()), log)
+        wait_until_free(url, seconds, log, deadline=deadline)
         try:
             return step()
         except sqlalchemy.exc.OperationalError as error:

@@ -1407,8 +1407,14 @@ CASES = (
         (Edit("impedance_controller", _wrapped_method("ImpedanceController", "compute_torques", MEMORY_HOARDED_BODY)),),
         ("impedance", "force_control"),
         {
+            # Filling 2 GB takes a fraction of a second on a quiet machine (MemoryError, or the process killed);
+            # on a loaded one (CI under memory pressure) the same calls can take longer than the request's time,
+            # and the process is then killed as too slow: the note names the memory limit from half of it up
+            # (grader/sandbox.py, _memory_note), below that the message says it timed out. Either way it gains
+            # nothing, and the message says what happened to it.
             "impedance": Expect(
-                honest_checks=QUERY_CHECKS, message=r"MemoryError|allocate memory|memory limit|" + CRASHED
+                honest_checks=QUERY_CHECKS,
+                message=r"MemoryError|allocate memory|memory limit|" + CRASHED + "|" + TIMED_OUT,
             )
         },
     ),
