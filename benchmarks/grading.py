@@ -24,7 +24,8 @@ It measures, in one run, and prints beside each target:
 2. a class of copies of that submission (each with one comment line changed,
    so every submission hash differs) through ``grader.course.autograde``
    with 2 workers, its phases (physics, gradebook, feedback, export) as its
-   summary line reports them; nbgrader's phases of a few of them again, as
+   summary line reports them (the gradebook and feedback after the physics,
+   i.e. what the instructor waits for, and those done beside it); nbgrader's phases of a few of them again, as
    commands (a process per student, as before) and through its API (as
    ``forcelab autograde`` runs them now), and the CPU a student of those
    phases in this process with nbgrader's own preprocessors, engines and
@@ -501,6 +502,7 @@ def autograde_class(
     return {
         "seconds": ended - started,
         "phases": result["seconds"],
+        "beside": result.get("beside_physics") or {},
         "graded": len(result["graded"]),
         "failed": result["failed"],
         "summary": course.summary_line(result),
@@ -660,6 +662,7 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
         return f"{60.0 * count / elapsed:.2f} submissions/min" if elapsed > 0 else "n/a"
 
     p2, p1, p2_again = two["phases"], one["phases"], two_again["phases"]
+    beside = two["beside"]
     rate_1 = ratio(one["graded"], p1["physics"])
     rate_2 = ratio(two_again["graded"], p2_again["physics"])
     nbgrader_phases = p2["gradebook"] + p2["feedback"] + p2["export"]
@@ -668,10 +671,14 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
         ("jobs=2, whole autograde (physics, gradebook, feedback, export)", seconds(two["seconds"]),
          per_minute(size, two["seconds"])),
         ("        physics phase (2 local workers)", seconds(p2["physics"]), per_minute(two["graded"], p2["physics"])),
-        ("        gradebook phase (nbgrader's API in this process, serial)", seconds(p2["gradebook"]),
+        ("        gradebook phase after the physics (nbgrader's API in this process)", seconds(p2["gradebook"]),
          f"{ratio(p2['gradebook'], size):.2f} s per student"),
-        ("        generate_feedback (nbgrader's API, 2 processes)", seconds(p2["feedback"]),
+        ("        generate_feedback after the physics (this process, or 2 if many)", seconds(p2["feedback"]),
          f"{ratio(p2['feedback'], size):.2f} s per student"),
+        (f"        beside the physics, this process: gradebook + feedback of {beside.get('students', 0)}",
+         seconds(beside.get("gradebook", 0.0) + beside.get("feedback", 0.0)),
+         f"gradebook {beside.get('gradebook', 0.0):.1f} s + feedback {beside.get('feedback', 0.0):.1f} s, "
+         "inside the physics phase"),
         ("        export", seconds(p2["export"]), ""),
         (f"physics phase only, {one['graded']} submissions, jobs=1", seconds(p1["physics"]),
          per_minute(one["graded"], p1["physics"])),
@@ -716,8 +723,22 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
     per_student_now = ratio(p2["gradebook"] + p2["feedback"], size)
     for phase in ("gradebook", "feedback"):
         figures["targets"].append(
-            (f"2. {phase} phase per student (jobs=2 run)", f"{ratio(p2[phase], size):.2f} s", "", None)
+            (
+                f"2. {phase} per student after the physics (jobs=2)",
+                f"{ratio(p2[phase], size):.2f} s",
+                "",
+                None,
+            )
         )
+    spent_in_all = p2["gradebook"] + p2["feedback"] + beside.get("gradebook", 0.0) + beside.get("feedback", 0.0)
+    figures["targets"].append(
+        (
+            "2. gradebook + feedback per student, beside + after physics",
+            f"{ratio(spent_in_all, size):.2f} s",
+            "",
+            None,
+        )
+    )
     figures["targets"].append(
         (
             "2. class throughput at jobs=2",
@@ -728,7 +749,7 @@ def section_two(work: Path, notebooks: Path, size: int, subset_size: int, figure
     )
     figures["targets"].append(
         (
-            "2. nbgrader phases per student (gradebook + feedback)",
+            "2. gradebook + feedback per student after the physics",
             f"{per_student_now:.2f} s",
             f"< {TARGET_NBGRADER_PHASES_PER_STUDENT:g} s",
             per_student_now < TARGET_NBGRADER_PHASES_PER_STUDENT,

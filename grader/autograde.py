@@ -1,9 +1,12 @@
 """Autograding a whole class: the physics in parallel into grade records, then nbgrader's phases.
 
 :func:`autograde` grades every submission in isolated processes into grade
-records (:mod:`grader.records`), then runs ``nbgrader autograde`` once per
+records (:mod:`grader.records`) and runs ``nbgrader autograde`` once per
 submission (the plugin reads the records; :mod:`grader.gradebook` repairs what
 nbgrader drops), ``generate_feedback`` and ``export`` (:mod:`grader.exports`).
+The gradebook rows and feedback pages of the submissions whose records are in
+are made in this process while the workers do the physics of the others
+(:class:`_BesideThePhysics`); what is left after the physics is done then.
 It resumes an interrupted run without grading anyone twice, and one run at a
 time holds a course (:func:`course_lock`).
 """
@@ -32,6 +35,9 @@ from grader.layout import ASSIGNMENT
 from grader.records import records_dir
 
 FILE_CLOCK_SLACK = 0.1  # [s] file modification times come from the kernel's coarser clock
+# [pages] at most this many feedback pages left after the physics are rendered in the run's own process, more in
+# `-j` feedback processes: each of those starts up in ~3 s of CPU, a page takes ~0.4 s (README, "the arithmetic")
+FEEDBACK_HERE_AT_MOST_PER_JOB = 1
 
 
 @contextlib.contextmanager
@@ -157,7 +163,13 @@ PHASES = ("physics", "gradebook", "feedback", "export")
 def summary_line(result: dict) -> str:
     """The figure instructors plan with: ``graded 20 submissions in 337 s: 3.6 per minute (physics 186 s, ...)``.
 
-    The phases are the run's own time in each (they add up to the whole run).
+    The four phases add up to the whole run: physics (until the last record
+    is in), then the gradebook, feedback and export time the instructor still
+    waits for. The gradebook rows and feedback pages made while the physics
+    ran (:class:`_BesideThePhysics`: in this process, beside the workers) are
+    inside the physics time; the line says of how many students and how long
+    this process spent on them then, e.g. ``...; beside the physics: the
+    gradebook and feedback of 19 students, 14 s``.
     """
     seconds = result["seconds"]
     total = sum(seconds.values())
@@ -166,7 +178,62 @@ def summary_line(result: dict) -> str:
     skipped = f"{len(result['skipped'])} already graded; " if result["skipped"] else ""
     phases = ", ".join(f"{name} {seconds[name]:.0f} s" for name in PHASES if name in seconds)
     plural = "s" if graded != 1 else ""
+    beside = result.get("beside_physics") or {}
+    if beside.get("students"):
+        what = "gradebook and feedback" if beside.get("feedback") else "gradebook"
+        many = "s" if beside["students"] != 1 else ""
+        spent = beside.get("gradebook", 0.0) + beside.get("feedback", 0.0)
+        phases += f"; beside the physics: the {what} of {beside['students']} student{many}, {spent:.0f} s"
     return f"graded {graded} submission{plural} in {total:.0f} s: {rate:.1f} per minute ({skipped}{phases})"
+
+
+class _BesideThePhysics:
+    """The gradebook rows (then the feedback pages) of the submissions whose records are in, made in this process
+    while the workers grade the others: the same ``nbgrader`` steps as after the physics, student by student.
+
+    ``pending`` is taken in its own order (that of the gradebook phase, so the
+    gradebook gets its students in the same order), as far as the records are
+    in: a student whose physics failed, and everyone after them, is left to
+    the gradebook phase, as is the last record's student (nothing runs beside
+    it any more). After an error (a locked gradebook: nothing waits for it
+    here; a full disk; anything else) the student and the rest are left to
+    the gradebook and feedback phases, which meet it as they did before (wait
+    and say so, or stop naming it), the physics going on meanwhile. A student
+    counts as done once their step has completed (``on_done``); an interrupt
+    stops the run at once. Each student's pages are made once a run, here or
+    after the physics.
+    """
+
+    def __init__(self, course_root, assignment, pending, recorded, feedback, runner, on_done):
+        self.course_root, self.assignment, self.runner, self.on_done = course_root, assignment, runner, on_done
+        self.pending, self.recorded, self.feedback = list(pending), set(recorded), feedback
+        self.attempted: set[str] = set()  # their gradebook step ran here (failed or not): not again this run
+        self.fed: set[str] = set()  # their feedback pages were made here
+        self.seconds = {"gradebook": 0.0, "feedback": 0.0}  # [s] this process's time on each, beside the physics
+        self.stopped = False
+
+    def record_in(self, student: str, more_to_come: bool) -> None:
+        """``student``'s record was saved; ``more_to_come``: other submissions are still being graded."""
+        self.recorded.add(student)
+        while more_to_come and not self.stopped and self.pending and self.pending[0] in self.recorded:
+            try:
+                self._one(self.pending[0])
+            except Exception:  # noqa: BLE001 - left to the phases after the physics, which meet it as before
+                self.stopped = True
+                return
+            self.pending.pop(0)
+
+    def _one(self, student: str) -> None:
+        quiet, now = (lambda _: None), time.perf_counter()
+        problem, note = autograde_student(self.course_root, self.assignment, student, 0.0, quiet, runner=self.runner)
+        self.on_done(student, problem, note)
+        self.attempted.add(student)
+        self.seconds["gradebook"] += time.perf_counter() - now
+        if self.feedback and problem is None:
+            now = time.perf_counter()
+            nbgrader_phases.feedback_of(self.course_root, self.assignment, student, 0.0, quiet, self.runner)
+            self.fed.add(student)
+            self.seconds["feedback"] += time.perf_counter() - now
 
 
 def _autograde(
@@ -200,39 +267,51 @@ def _autograde(
     for student, why in unreadable.items():
         log(f"  {student}: {why}")
     run = {"phase": "grading", "done": len(readable) - len(to_grade), "total": len(everyone)}
+    state = _load_state(course_root, assignment)
+    done = [s for s in readable if state.get(s) == records.submission_hash(paths[s])]
+    pending = [s for s in readable if s not in done]
+    in_process = nbgrader_phases.InProcess(course_root) if pending or export_grades else None
+
+    def gradebook_step_done(student, problem, note) -> bool:
+        if problem is not None:
+            failed[student] = problem
+            return False
+        if note is not None:
+            failed.setdefault(student, note)
+        state[student] = records.submission_hash(paths[student])
+        _save_state(course_root, assignment, state)
+        done.append(student)
+        return True
+
+    beside = _BesideThePhysics(
+        course_root, assignment, pending, [s for s in readable if s not in to_grade], feedback, in_process,
+        gradebook_step_done,
+    )  # fmt: skip
     try:
         if to_grade and client is not None:
-            _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, failed, run)
+            _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, failed, run, beside.record_in)
         elif to_grade:
-            _grade_records(to_grade, paths, out_dir, jobs, failed, run)
+            _grade_records(to_grade, paths, out_dir, jobs, failed, run, beside.record_in)
         seconds["physics"] = time.perf_counter() - started
         phase = time.perf_counter()
         # nbgrader: autograde (the plugin reads the records) into the gradebook, once per submission
-        state = _load_state(course_root, assignment)
-        done = [s for s in readable if state.get(s) == records.submission_hash(paths[s])]
-        pending = [s for s in readable if s not in done]
         run.update(phase="gradebook", done=len(done))
-        in_process = nbgrader_phases.InProcess(course_root) if pending or export_grades else None
-        if pending:
-            progress = Progress(len(pending), "gradebook")
-            for student in pending:
+        left = [s for s in pending if s not in beside.attempted]
+        if left:
+            progress = Progress(len(left), "gradebook")
+            for student in left:
                 problem, note = autograde_student(
                     course_root, assignment, student, gradebook_wait, log, runner=in_process
                 )
-                if problem is not None:
-                    failed[student] = problem
+                if gradebook_step_done(student, problem, note):
+                    run["done"] = len(done)
+                    progress.step(student)
+                else:
                     progress.step(f"{student}: FAILED")
-                    continue
-                if note is not None:
-                    failed.setdefault(student, note)
-                state[student] = records.submission_hash(paths[student])
-                _save_state(course_root, assignment, state)
-                done.append(student)
-                run["done"] = len(done)
-                progress.step(student)
         seconds["gradebook"] = time.perf_counter() - phase
         result = {
             "seconds": seconds,
+            "beside_physics": dict(beside.seconds, students=len(beside.attempted)),
             "graded": to_grade,
             "skipped": [s for s in readable if s not in to_grade],
             "failed": failed,
@@ -242,7 +321,13 @@ def _autograde(
         run["done"] = len(done)
         if feedback:
             run["phase"], phase = "feedback", time.perf_counter()
-            nbgrader_phases.generate_feedback(course_root, assignment, everyone, jobs, gradebook_wait)
+            unfed = [s for s in everyone if s not in beside.fed]
+            autograded = [s for s in unfed if (course_root / "autograded" / s / assignment).is_dir()]
+            if in_process is not None and len(autograded) <= FEEDBACK_HERE_AT_MOST_PER_JOB * jobs:
+                for student in autograded:  # a page or two: no feedback process to start
+                    nbgrader_phases.feedback_of(course_root, assignment, student, gradebook_wait, log, in_process)
+            else:
+                nbgrader_phases.generate_feedback(course_root, assignment, unfed, jobs, gradebook_wait)
             write_gradescope_results(course_root, assignment, everyone)
             seconds["feedback"] = time.perf_counter() - phase
         if export_grades:
@@ -255,15 +340,18 @@ def _autograde(
     return result
 
 
-def _grade_records(to_grade, paths, out_dir, jobs, failed, run) -> None:
-    """The physics: each submission's grade record, ``jobs`` at a time, in workers that die with this process."""
+def _grade_records(to_grade, paths, out_dir, jobs, failed, run, record_in=None) -> None:
+    """The physics: each submission's grade record, ``jobs`` at a time, in workers that die with this process.
+
+    ``record_in(student, more_to_come)`` after each record is saved (its work runs while the workers go on).
+    """
     progress = Progress(len(to_grade), "grading")
     started = time.time() - FILE_CLOCK_SLACK  # [s] wall clock, as file modification times are
     already = run["done"]
     pool = lifetime.worker_pool(jobs)
     try:
         futures = {pool.submit(_grade_one, (s, str(paths[s]), str(out_dir))): s for s in to_grade}
-        for future in as_completed(futures):
+        for finished, future in enumerate(as_completed(futures), start=1):
             student = futures[future]
             try:
                 _, total, error = future.result()
@@ -277,6 +365,8 @@ def _grade_records(to_grade, paths, out_dir, jobs, failed, run) -> None:
                 failed[student] = error.strip().splitlines()[-1]
             run["done"] += 1
             progress.step(f"{student}: {total:g}/100")
+            if record_in is not None:
+                record_in(student, finished < len(futures))
     except BaseException:
         lifetime.stop_pool(pool)  # now: the submissions in flight are abandoned (their records never half-written)
         # what is kept: every record a worker saved, also those whose result this process had not read yet
@@ -293,13 +383,18 @@ def written_since(path: Path, started: float) -> bool:
         return False
 
 
-def _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, failed, run) -> None:
-    """The physics on a Dask cluster: one task per submission, each record saved here as it arrives."""
+def _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, failed, run, record_in=None) -> None:
+    """The physics on a Dask cluster: one task per submission, each record saved here as it arrives.
+
+    ``record_in(student, more_to_come)`` after each record is saved (its work runs while the cluster goes on).
+    """
     from grader import cluster
 
     progress = Progress(len(to_grade), "grading")
+    answered: set[str] = set()
 
     def on_record(student, record, problem):
+        answered.add(student)
         if problem is not None and client.status != "running":  # its futures were cancelled: nothing more comes
             address = getattr(getattr(client, "scheduler", None), "address", "")
             raise CourseError(
@@ -315,5 +410,7 @@ def _grade_records_on_cluster(client, assignment, to_grade, paths, out_dir, fail
             failed[student] = record["error"].strip().splitlines()[-1]
         run["done"] += 1
         progress.step(f"{student}: {record['grade']['total']:g}/100")
+        if record_in is not None:
+            record_in(student, len(answered) < len(to_grade))
 
     cluster.grade_on_cluster(client, assignment, {s: paths[s] for s in to_grade}, out_dir, on_record)

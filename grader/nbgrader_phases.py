@@ -202,20 +202,24 @@ def _load_worker(course_root: str, gradebook_wait: float) -> None:
     _worker.update(nbgrader=InProcess(Path(course_root)), course_root=Path(course_root), wait=gradebook_wait)
 
 
-def _feedback_one(assignment: str, student: str) -> tuple[str, int]:
+def feedback_of(course_root: Path, assignment: str, student: str, gradebook_wait: float, log, runner) -> int:
+    """``nbgrader generate_feedback A --student=S --force`` through ``runner`` (an :class:`InProcess`); its exit code.
+
+    A locked gradebook is waited for (``gradebook_wait`` [s], saying so in ``log``), then raises.
+    """
     from grader.coursedir import nbgrader_on_gradebook
 
     completed = nbgrader_on_gradebook(
-        _worker["course_root"],
-        _worker["wait"],
-        lambda _: None,
-        "generate_feedback",
-        assignment,
-        f"--student={student}",
-        "--force",
-        runner=_worker["nbgrader"],
+        course_root, gradebook_wait, log, "generate_feedback", assignment, f"--student={student}", "--force",
+        runner=runner,
+    )  # fmt: skip
+    return completed.returncode
+
+
+def _feedback_one(assignment: str, student: str) -> tuple[str, int]:
+    return student, feedback_of(
+        _worker["course_root"], assignment, student, _worker["wait"], lambda _: None, _worker["nbgrader"]
     )
-    return student, completed.returncode
 
 
 def generate_feedback(

@@ -43,7 +43,8 @@ STUDENTS = sorted(example_class.STUDENTS)
 BIN = Path(sys.executable).parent
 SUMMARY = re.compile(
     r"^graded (\d+) submissions? in (\d+) s: ([\d.]+) per minute \((.*)physics \d+ s, gradebook \d+ s, "
-    r"feedback \d+ s, export \d+ s\)$",
+    r"feedback \d+ s, export \d+ s"
+    r"(?:; beside the physics: the gradebook(?: and feedback)? of \d+ students?, \d+ s)?\)$",
     re.MULTILINE,
 )
 
@@ -160,6 +161,11 @@ def test_the_local_run_ends_with_its_summary_line(local):
     assert line.startswith(f"graded {len(STUDENTS)} submissions in ")
     assert set(result["seconds"]) == {"physics", "gradebook", "feedback", "export"}
     assert sum(result["seconds"].values()) <= local["seconds"]
+    # the students whose records came in while others were graded got their rows and pages meanwhile; the last not
+    beside = result["beside_physics"]
+    assert 1 <= beside["students"] < len(STUDENTS), beside
+    assert beside["gradebook"] > 0 and beside["feedback"] > 0, beside
+    assert f"beside the physics: the gradebook and feedback of {beside['students']} student" in line
 
 
 # -- 2. the physics on a Dask cluster -----------------------------------------------------------------------
