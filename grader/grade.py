@@ -11,6 +11,7 @@ decide a part is said by the checks (``decides=``).
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 from collections.abc import Callable
 
@@ -18,7 +19,7 @@ from forcelab import manifest
 from grader import substitutes as substitutes_for
 from grader.rubric import CriterionResult, Grade
 from grader.runner import not_submitted, not_written, run_criterion
-from grader.sandbox import Limits, Sandbox
+from grader.sandbox import Limits, Sandbox, forked_student_processes
 from grader.submission import Submission, with_core_lab
 
 # {criterion: the student modules it loads} of the lab (a view of the manifest, for scripts)
@@ -132,7 +133,16 @@ def grade(
     progress: Callable[[str, object], None] | None = None,
     criteria=None,
 ) -> Grade:
-    """Grade ``submission`` against its assignment's whole rubric (or the named ``criteria``)."""
+    """Grade ``submission`` against its assignment's whole rubric (or the named ``criteria``).
+
+    Its student processes (one per criterion) are forked from one process that imported the harness once
+    (:func:`grader.sandbox.forked_student_processes`), each as isolated as a process of its own.
+    """
+    with forked_student_processes() if isolated else contextlib.nullcontext():
+        return _grade(submission, isolated, limits, progress, criteria)
+
+
+def _grade(submission, isolated, limits, progress, criteria) -> Grade:
     assignment = manifest.get(submission.assignment)
     results = {}
     confinement = {}

@@ -17,15 +17,19 @@ calls here, with the reference running on a mirror of the student's episode
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import dataclasses
+import json
 import os
 import resource
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -59,17 +63,25 @@ class WorkerCrashed(RuntimeError):
     """The student's process died (exit, signal, out of memory)."""
 
 
-def _limit_resources(limits: Limits):
+def _resource_limits(limits: Limits) -> list[tuple[int, int]]:
+    """(resource, value) of every limit a student's process runs under (soft = hard)."""
+    return [
+        (resource.RLIMIT_AS, limits.memory_bytes),
+        (resource.RLIMIT_CPU, limits.cpu_seconds),
+        (resource.RLIMIT_FSIZE, limits.file_bytes),
+        (resource.RLIMIT_CORE, 0),
+    ]
+
+
+def _limit_resources(limits: Limits | None):
+    """A ``preexec_fn``: own session, death with the grader, and ``limits`` (None: no core files only)."""
+    rlimits = _resource_limits(limits) if limits is not None else [(resource.RLIMIT_CORE, 0)]
+
     def apply():
         os.setsid()  # own process group: killing the group kills whatever it started
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG: it dies with the grader, never outlives it
-        for which, value in (
-            (resource.RLIMIT_AS, limits.memory_bytes),
-            (resource.RLIMIT_CPU, limits.cpu_seconds),
-            (resource.RLIMIT_FSIZE, limits.file_bytes),
-            (resource.RLIMIT_CORE, 0),
-        ):
+        for which, value in rlimits:
             resource.setrlimit(which, (value, value))
 
     return apply
@@ -93,6 +105,140 @@ def _worker_environment(workdir: str) -> dict:
         # imported it from: an install, or a checkout on PYTHONPATH (never another forcelab installed beside it)
         "PYTHONPATH": str(FORCELAB_HOME),
     }
+
+
+ZYGOTE_SLACK = 30.0  # [s] the forking process answers a wait this long after the wait's own time limit at most
+
+
+class ZygoteUnavailable(RuntimeError):
+    """The forking process could not start a student's process (the sandbox then starts one itself)."""
+
+
+class _ForkedProcess:
+    """A student's process forked by the zygote: the part of ``subprocess.Popen`` a sandbox uses (pid, wait)."""
+
+    def __init__(self, zygote: Zygote, pid: int):
+        self.zygote, self.pid, self.returncode = zygote, pid, None
+
+    def wait(self, timeout: float | None = None) -> int:
+        if self.returncode is None:
+            code = self.zygote.wait(self.pid, timeout)
+            if code is None:
+                raise subprocess.TimeoutExpired(f"student process {self.pid}", timeout)
+            self.returncode = code
+        return self.returncode
+
+
+class Zygote:
+    """``python -m forcelab.runtime.zygote``: a process that has imported the harness once and forks each of a
+    submission's student processes (each as isolated as one started with ``python -m forcelab.runtime.harness``:
+    see that module). Started by :func:`forked_student_processes`; it dies with this process."""
+
+    def __init__(self):
+        self.workdir = tempfile.mkdtemp(prefix="forcelab-zygote-")
+        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        try:
+            self._process = subprocess.Popen(
+                [sys.executable, "-m", "forcelab.runtime.zygote", str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                cwd=self.workdir,
+                env=_worker_environment(self.workdir),
+                preexec_fn=_limit_resources(None),
+            )
+        except BaseException:
+            ours.close()
+            shutil.rmtree(self.workdir, ignore_errors=True)
+            raise
+        finally:
+            theirs.close()
+        self._socket = ours
+        self.broken = False
+
+    def _ask(self, message: dict, timeout: float | None, fds: tuple[int, ...] = ()) -> dict:
+        if self.broken:
+            raise ZygoteUnavailable("the forking process stopped")
+        try:
+            self._socket.settimeout(timeout)
+            socket.send_fds(self._socket, [json.dumps(message).encode()], list(fds))
+            data = self._socket.recv(1 << 16)
+            if not data:
+                raise EOFError("it exited")
+            answer = json.loads(data)
+        except (OSError, ValueError, EOFError) as error:
+            self.close()  # it is not asked again: this submission's later sandboxes start their own processes
+            raise ZygoteUnavailable(f"the forking process did not answer ({error})") from None
+        if not isinstance(answer, dict) or "error" in answer:
+            raise ZygoteUnavailable(f"the forking process refused: {answer}")
+        return answer
+
+    def start(self, request_r: int, response_w: int, workdir: str, limits: Limits) -> _ForkedProcess:
+        message = {
+            "op": "start",
+            "workdir": workdir,
+            "env": _worker_environment(workdir),
+            "rlimits": _resource_limits(limits),
+        }
+        answer = self._ask(message, limits.load_timeout, (request_r, response_w))
+        return _ForkedProcess(self, int(answer["pid"]))
+
+    def wait(self, pid: int, timeout: float | None) -> int | None:
+        """The child's exit code (negative: the signal that killed it), None if it runs on after ``timeout``."""
+        try:
+            answer_within = None if timeout is None else timeout + ZYGOTE_SLACK
+            answer = self._ask({"op": "wait", "pid": pid, "timeout": timeout}, answer_within)
+        except ZygoteUnavailable:
+            return -signal.SIGKILL  # the forking process is gone: its children died with it (parent-death signal)
+        return answer["code"]
+
+    def close(self) -> None:
+        """Stop the forking process (it kills any child left first) and remove its folder."""
+        self.broken = True
+        with contextlib.suppress(OSError):
+            self._socket.close()
+        try:
+            self._process.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(OSError):
+                os.killpg(self._process.pid, signal.SIGKILL)
+            self._process.wait()
+        shutil.rmtree(self.workdir, ignore_errors=True)
+
+
+_forking = threading.local()  # .zygote: the Zygote of this thread's current forked_student_processes, .pid
+
+
+def _current_zygote() -> Zygote | None:
+    zygote = getattr(_forking, "zygote", None)
+    if zygote is None or zygote.broken or getattr(_forking, "pid", None) != os.getpid():
+        return None
+    return zygote
+
+
+@contextlib.contextmanager
+def forked_student_processes():
+    """Inside, this thread's sandboxes fork their student processes from one :class:`Zygote` (started here,
+    stopped on the way out: nothing is left running), instead of starting a new interpreter each.
+
+    Saves the ~0.35 s of CPU each start spent importing numpy, mujoco and the lab library, once per
+    criterion of a submission. Where the zygote cannot start or answer, the sandbox starts its process itself.
+    """
+    if _current_zygote() is not None:  # nested: the outer one serves
+        yield
+        return
+    try:
+        zygote = Zygote()
+    except OSError:
+        zygote = None
+    _forking.zygote, _forking.pid = zygote, os.getpid()
+    try:
+        yield
+    finally:
+        _forking.zygote = None
+        if zygote is not None:
+            zygote.close()
 
 
 # The attributes the lab's API gives a ForceController: all a student's surface_following may read or set.
@@ -195,7 +341,7 @@ class Sandbox:
         self.reference = ReferenceService()
         self.load_report: dict = {}
         self.starts = 0
-        self._process: subprocess.Popen | None = None
+        self._process: subprocess.Popen | _ForkedProcess | None = None
         self._workdir: str | None = None
         self._harness = None
         self._load_failure: tuple | None = None  # (exception class, text): a failed load is not retried
@@ -218,16 +364,22 @@ class Sandbox:
         else:
             request_r, request_w = os.pipe()
             response_r, response_w = os.pipe()
-            self._process = subprocess.Popen(
-                [sys.executable, "-m", "forcelab.runtime.harness", str(request_r), str(response_w), self._workdir],
-                pass_fds=(request_r, response_w),
-                stdin=subprocess.DEVNULL,
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-                cwd=self._workdir,
-                env=_worker_environment(self._workdir),
-                preexec_fn=_limit_resources(self.limits),
-            )
+            zygote = _current_zygote()
+            try:
+                self._process = zygote.start(request_r, response_w, self._workdir, self.limits) if zygote else None
+            except ZygoteUnavailable:
+                self._process = None
+            if self._process is None:
+                self._process = subprocess.Popen(
+                    [sys.executable, "-m", "forcelab.runtime.harness", str(request_r), str(response_w), self._workdir],
+                    pass_fds=(request_r, response_w),
+                    stdin=subprocess.DEVNULL,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                    cwd=self._workdir,
+                    env=_worker_environment(self._workdir),
+                    preexec_fn=_limit_resources(self.limits),
+                )
             os.close(request_r)
             os.close(response_w)
             os.set_blocking(request_w, False)  # a student's process that stops reading cannot block the grader
