@@ -56,6 +56,7 @@ import cProfile
 import json
 import os
 import pstats
+import resource
 import shutil
 import statistics
 import subprocess
@@ -926,6 +927,35 @@ def sandbox_start_seconds(loaded, isolated: bool, repeat: int = 3) -> float:
     return median_seconds(start_and_close, repeat)
 
 
+def submission_starts(loaded, repeat: int = 4) -> dict:
+    """{"new", "forked"}: {"wall", "cpu"} [s], medians: a submission's student processes (one per criterion) started,
+    loaded and closed, each a new interpreter (``python -m forcelab.runtime.harness``) or forked from one zygote
+    (``sandbox.forked_student_processes``, its own start included), taken in turn. CPU: the processes' own
+    (``RUSAGE_CHILDREN``, counted once they are waited for) and this one's."""
+    from grader import sandbox
+
+    def cpu() -> float:
+        own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+    def starts(forked: bool) -> tuple[float, float]:
+        wall, spent = time.perf_counter(), cpu()
+        with sandbox.forked_student_processes() if forked else contextlib.nullcontext():
+            for loads in grade.CRITERION_MODULES.values():
+                with Sandbox(loaded.modules_for(loads)) as started:
+                    started.ensure_started()
+        return time.perf_counter() - wall, cpu() - spent
+
+    samples: dict[str, list] = {"new": [], "forked": []}
+    for _ in range(repeat):
+        for way in samples:
+            samples[way].append(starts(way == "forked"))
+    return {
+        way: {"wall": statistics.median(s[0] for s in runs), "cpu": statistics.median(s[1] for s in runs)}
+        for way, runs in samples.items()
+    }
+
+
 def round_trip_seconds(loaded, count: int = ROUND_TRIPS) -> dict:
     """{isolated flag: {query: {"median", "mean", "p90"} [s]}}: requests to two started sandboxes, taken in turn.
 
@@ -1028,6 +1058,7 @@ def section_four(loaded: submission.Submission, figures: dict) -> None:
     graded = grade_isolated_and_not(loaded)
     isolated, direct = graded[True], graded[False]
     starts = {flag: sandbox_start_seconds(loaded, flag) for flag in (True, False)}
+    per_submission = submission_starts(loaded)
     trips = round_trip_seconds(loaded)
     follow = {
         (remote, flag): surface_following_seconds(loaded, remote, flag)
@@ -1058,6 +1089,12 @@ def section_four(loaded: submission.Submission, figures: dict) -> None:
     rows = [
         ("sandbox start + load + close, isolated", seconds(starts[True]), "paid once per criterion, 5 per submission"),
         ("sandbox start + load + close, in process", seconds(starts[False]), ""),
+        (f"a submission's {len(grade.CRITERION_MODULES)} student processes, each a new interpreter",
+         seconds(per_submission["new"]["wall"]), f"CPU {per_submission['new']['cpu']:.2f} s (median, in turn)"),
+        (f"the same {len(grade.CRITERION_MODULES)}, forked from one zygote (as grade.grade starts them)",
+         seconds(per_submission["forked"]["wall"]),
+         f"CPU {per_submission['forked']['cpu']:.2f} s, the zygote's start included: "
+         f"{ratio(per_submission['new']['cpu'], per_submission['forked']['cpu']):.1f} x less"),
         ("round trip, 1-item jacobian query, isolated", *trip(True, "jacobian")),
         ("round trip, 1-item jacobian query, in process", *trip(False, "jacobian")),
         ("round trip, empty query, isolated", *trip(True, "empty")),
