@@ -117,6 +117,19 @@ def test_two_forked_student_processes_do_not_share_their_random_seeds():
     assert reports[0]["random"] != reports[1]["random"]
 
 
+def _runtime_children() -> list[str]:
+    """The command lines of this process's descendants that run the sandbox runtime (zygote, harness)."""
+    found = []
+    for process in psutil.Process().children(recursive=True):
+        try:
+            command = " ".join(process.cmdline())
+        except psutil.Error:  # gone meanwhile
+            continue
+        if "forcelab.runtime" in command:
+            found.append(command)
+    return found
+
+
 def test_nothing_of_the_forked_processes_is_left_and_their_folders_are_removed(tmp_path, monkeypatch):
     monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
     with sandbox.forked_student_processes():
@@ -128,7 +141,7 @@ def test_nothing_of_the_forked_processes_is_left_and_their_folders_are_removed(t
         assert not psutil.pid_exists(child) or psutil.Process(child).status() == psutil.STATUS_ZOMBIE
     assert sandbox._current_zygote() is None
     assert not psutil.pid_exists(zygote._process.pid)
-    assert psutil.Process().children(recursive=True) == []
+    assert _runtime_children() == []  # (other tests of the session may keep processes of their own: a Dask cluster)
     assert os.listdir(tmp_path) == []
 
 
