@@ -193,9 +193,9 @@ class _BesideThePhysics:
 
     ``pending`` is taken in its own order (that of the gradebook phase, so the
     gradebook gets its students in the same order), as far as the records are
-    in: a student whose physics failed, and everyone after them, is left to
-    the gradebook phase, as is the last record's student (nothing runs beside
-    it any more). After an error (a locked gradebook: nothing waits for it
+    in (a student whose physics failed is taken like the others, as the
+    gradebook phase takes them); the last record's student is left to the
+    gradebook phase (nothing runs beside it any more). After an error (a locked gradebook: nothing waits for it
     here; a full disk; anything else) the student and the rest are left to
     the gradebook and feedback phases, which meet it as they did before (wait
     and say so, or stop naming it), the physics going on meanwhile. A student

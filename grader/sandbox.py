@@ -107,6 +107,21 @@ def _worker_environment(workdir: str) -> dict:
     }
 
 
+def _start_runtime(module: str, fds: tuple[int, ...], more_args: tuple[str, ...], workdir: str, limits):
+    """``python -m module FD... ARG...`` of the sandbox runtime: only ``fds`` passed, no stdio, ``workdir`` as its
+    folder and home, the student processes' environment, and :func:`_limit_resources` (``limits``) applied."""
+    return subprocess.Popen(
+        [sys.executable, "-m", module, *map(str, fds), *more_args],
+        pass_fds=fds,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=workdir,
+        env=_worker_environment(workdir),
+        preexec_fn=_limit_resources(limits),
+    )
+
+
 ZYGOTE_SLACK = 30.0  # [s] the forking process answers a wait this long after the wait's own time limit at most
 
 
@@ -138,16 +153,7 @@ class Zygote:
         self.workdir = tempfile.mkdtemp(prefix="forcelab-zygote-")
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         try:
-            self._process = subprocess.Popen(
-                [sys.executable, "-m", "forcelab.runtime.zygote", str(theirs.fileno())],
-                pass_fds=(theirs.fileno(),),
-                stdin=subprocess.DEVNULL,
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-                cwd=self.workdir,
-                env=_worker_environment(self.workdir),
-                preexec_fn=_limit_resources(None),
-            )
+            self._process = _start_runtime("forcelab.runtime.zygote", (theirs.fileno(),), (), self.workdir, None)
         except BaseException:
             ours.close()
             shutil.rmtree(self.workdir, ignore_errors=True)
@@ -370,15 +376,8 @@ class Sandbox:
             except ZygoteUnavailable:
                 self._process = None
             if self._process is None:
-                self._process = subprocess.Popen(
-                    [sys.executable, "-m", "forcelab.runtime.harness", str(request_r), str(response_w), self._workdir],
-                    pass_fds=(request_r, response_w),
-                    stdin=subprocess.DEVNULL,
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.DEVNULL,
-                    cwd=self._workdir,
-                    env=_worker_environment(self._workdir),
-                    preexec_fn=_limit_resources(self.limits),
+                self._process = _start_runtime(
+                    "forcelab.runtime.harness", (request_r, response_w), (self._workdir,), self._workdir, self.limits
                 )
             os.close(request_r)
             os.close(response_w)
