@@ -300,6 +300,28 @@ class FlatToolPress(Experiment):
         }
 
 
+def foot_forces_at_step_end(episode: sim.Episode, ctrl_requested: np.ndarray) -> np.ndarray:
+    """(N, 4) [N] each foot's normal force on the table (positive), read after an ``mj_forward`` at each step's end.
+
+    ``mj_step`` leaves in ``data`` the contacts of the state it started from (the
+    trace's ``foot_forces``); a controller whose ``get_measured_force`` calls
+    ``mj_forward`` to refresh its sensor makes the contacts read next those of the
+    state the step ended in. Both are MuJoCo's contact forces, one step apart.
+    The episode is replayed with the same commands; the extra ``mj_forward`` runs on
+    a copy, so the replay itself is the grader's.
+    """
+    model, data = sim.start(episode)
+    scratch = mujoco.MjData(model)
+    rows = []
+    for row in np.asarray(ctrl_requested, dtype=float).reshape(-1, model.nu):
+        data.ctrl[:] = row
+        mujoco.mj_step(model, data)
+        mujoco.mj_copyData(scratch, model, data)
+        mujoco.mj_forward(model, scratch)
+        rows.append(-scene.foot_forces(model, scratch)[:, 2])
+    return np.array(rows).reshape(-1, len(scene.FOOT_GEOMS))
+
+
 @dataclasses.dataclass
 class ContactReadings(Experiment):
     """The lab's holder presses the flat tool on a (tilted) table; after each step the student's

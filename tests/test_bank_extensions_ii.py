@@ -20,15 +20,15 @@ from grader.sandbox import Sandbox
 
 POINTS = 25.0  # each extension
 LOSS_MIN = {  # [-] of the extension's points a bug must lose (measured: see the README's table)
-    "coriolis_dropped": 0.30,
+    "coriolis_dropped": 0.30,  # 8 of 25: the term vanishes at rest, only the in-motion check sees it
     "integral_without_r": 0.60,
     "jacobian_transpose_for_pinv": 0.50,
     "reads_the_sensor": 0.60,
     "reads_contact_forces": 0.40,
-    "contact_frame_forces": 0.20,
+    "contact_frame_forces": 0.24,  # contact_forces' 5 and the history's 1 of 25: nothing else reads them
     "contact_forces_from_the_labs_ground_truth": 0.199,  # contact_forces' 5 of 25 points, no more (the rest is honest)
     "cop_torque_sign": 0.60,
-    "no_rotational_compliance": 0.50,
+    "no_rotational_compliance": 0.60,
 }
 
 

@@ -64,6 +64,7 @@ COP_TARGETS = (  # [m] world x, y from the tool centre, on tables a little off l
 TILTED_TABLES = ({"table_tilt": (0.0, 3.5), "table_shift": (0.02, -0.03)}, {"table_tilt": (-3.0, 2.0)})
 NEAR_LEVEL = {"table_tilt": (1.0, 0.0)}  # [deg]
 HISTORY_KEYS = ("time", "force_z", "cop", "n_contacts", "foot_forces")
+_LEVEL_PRESS = ec.FlatToolPress(use_run_function=True, variant=NEAR_LEVEL)  # through run_multi_contact
 
 
 def _readings(ctx):
@@ -120,7 +121,7 @@ def contact_points(ctx) -> Outcome:
                               f"(±{POINT_TOLERANCE * 1e3:g} mm)")  # fmt: skip
 
 
-@check("center_of_pressure from the sensor's wrench", 4, CHECKS)
+@check("center_of_pressure from the sensor's wrench", 3, CHECKS)
 def center_of_pressure(ctx) -> Outcome:
     """The CoP of wrenches built from a known CoP (:data:`COP_CASES`).
 
@@ -167,15 +168,29 @@ def _press_ok(f) -> bool:
 @check("CoP at the centre through run_multi_contact (hidden table 1° off level)", 4, CHECKS)
 def level_centre(ctx) -> Outcome:
     ctx.require("run_multi_contact")
-    run = _press(ctx, ec.FlatToolPress(use_run_function=True, variant=NEAR_LEVEL), keep="level")
-    f = run.figures
+    f = _press(ctx, _LEVEL_PRESS, keep="level").figures
     ok_kept = f["settled_kept"] >= KEPT_MIN
-    history = _history_problem(run)
-    message = (
-        f"all four feet touched {f['settled_kept']:.1%} of the time once settled (≥ {KEPT_MIN:.0%}); "
-        f"{_press_text(f, (0, 0))}{'; ' + history if history else ''}"
-    )
-    return Outcome(0.4 * ok_kept + 0.4 * _press_ok(f) + 0.2 * (not history), message)
+    message = f"all four feet touched {f['settled_kept']:.1%} of the time once settled (≥ {KEPT_MIN:.0%}); "
+    message += _press_text(f, (0, 0))
+    return Outcome(0.5 * ok_kept + 0.5 * _press_ok(f), message)
+
+
+@check("run_multi_contact's history: one row a step, each foot's force as MuJoCo has it", 1, CHECKS)
+def run_history(ctx) -> Outcome:
+    """The history of the level press (:data:`HISTORY_KEYS`, one row per ``mj_step``).
+
+    Valid: ``foot_forces`` (steps, 4) read right after ``mj_step`` (the contacts of the
+    state the step started from), or after an ``mj_forward`` at the step's end (a
+    ``get_measured_force`` that refreshes the sensor), feet in ``scene.FOOT_GEOMS``
+    order, 0 off the table; computed with ``contact_forces`` or any other reading of
+    MuJoCo's contacts. Rejected: the contact frame's components, the wrong sign,
+    feet in another order, rows missing.
+    """
+    ctx.require("run_multi_contact")
+    problem = _history_problem(_press(ctx, _LEVEL_PRESS, keep="level"))
+    if problem:
+        return Outcome(0.0, problem)
+    return Outcome(1.0, "time, force_z, cop, n_contacts and foot_forces one row a step; foot_forces is MuJoCo's")
 
 
 def _history_problem(run) -> str:
@@ -184,13 +199,19 @@ def _history_problem(run) -> str:
         return problem
     history = run.returned["dict"]
     feet = np.asarray(history["foot_forces"]["array"], dtype=float)
-    if feet.shape != run.trace.foot_forces.shape:
-        return f"foot_forces has shape {feet.shape}, expected {run.trace.foot_forces.shape} (steps, 4)"
-    scale = max(1.0, float(run.trace.foot_forces.max()))
-    error = float(np.abs(feet - run.trace.foot_forces).max())
-    if error > CONTACT_FORCE_TOLERANCE * scale:
+    truth = run.trace.foot_forces  # [N] (steps, 4): the contacts mj_step leaves in data
+    if feet.shape != truth.shape:
+        return f"foot_forces has shape {feet.shape}, expected {truth.shape} (steps, 4)"
+    tolerance = CONTACT_FORCE_TOLERANCE * max(1.0, float(truth.max()))  # [N]
+    error = np.abs(feet - truth).max(axis=1)  # [N] per step
+    if error.max() > tolerance:  # or read after an mj_forward at each step's end?
+        at_step_end = ec.foot_forces_at_step_end(run.experiment.episode, run.trace.ctrl_requested)
+        if at_step_end.shape == feet.shape:
+            error = np.minimum(error, np.abs(feet - at_step_end).max(axis=1))
+    if error.max() > tolerance:
         return (
-            f"foot_forces is off MuJoCo's normal force per foot (foot1 ... foot4, positive) by up to {fmt(error, 'N')}"
+            f"foot_forces is off MuJoCo's normal force per foot (foot1 ... foot4, positive) by up to "
+            f"{fmt(float(error.max()), 'N')} (±{fmt(tolerance, 'N')})"
         )
     return ""
 

@@ -21,6 +21,27 @@ CRITERION_MODULES = {
 }
 
 
+# Correct extensions beside a core lab that differs: a core that refreshes its sensor (correct), and core
+# force-control bugs, which cost the core lab's points and none of the extension's (its checks measure the
+# extension's own properties; the extension subclasses the student's own ForceController).
+SENSOR_REFRESHED = (
+    "force_controller",
+    "        return sensor_wrench_world(self.model, self.data, self.sensor_id, self.ee_body_id)",
+    "        mujoco.mj_forward(self.model, self.data)  # sensors recomputed at the current state\n"
+    "        return sensor_wrench_world(self.model, self.data, self.sensor_id, self.ee_body_id)",
+)
+NO_ANTI_WINDUP = (
+    "force_controller",
+    "self.force_integral = np.clip(self.force_integral + F_error * dt, -limit, limit)",
+    "self.force_integral = self.force_integral + F_error * dt",
+)
+CLIPPED_TO_100 = (
+    "force_controller",
+    "        return np.clip(tau, self.tau_min, self.tau_max)",
+    "        return np.clip(tau, -100.0, 100.0)",
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class Variant:
     name: str
@@ -40,6 +61,13 @@ VARIANTS = (
         "written apart: the observer updated inside get_measured_force once per time step, p from the previous "
         "step's M, trapezoidal integral, a damped least-squares wrench, no ForceController subclass for the law",
         alternative=True,
+    ),
+    Variant(
+        "reference_09_beside_core_bugs",
+        "sensorless_force",
+        True,
+        "the reference beside a core ForceController without anti-windup and with the lab text's ±100 N·m clip",
+        (NO_ANTI_WINDUP, CLIPPED_TO_100),
     ),
     Variant(
         "coriolis_dropped",
@@ -101,6 +129,21 @@ VARIANTS = (
         "written apart: contacts found by the tool's body, the CoP by least squares, a standalone controller that "
         "drops the tilt stiffness in contact and runs PI on the CoP itself",
         alternative=True,
+    ),
+    Variant(
+        "reference_10_beside_a_core_refreshing_its_sensor",
+        "multi_contact",
+        True,
+        "the reference beside a correct core whose get_measured_force calls mj_forward first: run_multi_contact's "
+        "contact forces are then read at each step's end state",
+        (SENSOR_REFRESHED,),
+    ),
+    Variant(
+        "reference_10_beside_core_bugs",
+        "multi_contact",
+        True,
+        "the reference beside a core ForceController without anti-windup and with the lab text's ±100 N·m clip",
+        (NO_ANTI_WINDUP, CLIPPED_TO_100),
     ),
     Variant(
         "contact_frame_forces",
