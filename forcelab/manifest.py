@@ -77,6 +77,9 @@ class Part:
         str, ...
     ]  # the student modules the stand-in replaces it in (the one defining it, those importing it)
     note: str  # what the feedback says when the stand-in was used
+    only_when_short: bool = False  # decided and tried only when the criterion falls short with the student's own
+    # part, and then kept only if it scores higher: a subclass of the student's own part (notebooks 09 and 10
+    # subclass their ForceController) may rely on that part's own internals, which no stand-in has
 
 
 @dataclasses.dataclass(frozen=True)
@@ -384,6 +387,17 @@ LAB07_EXTENSIONS = Assignment(
             install_in=("impedance_controller",),
             note=CORE_NOTE.format(part="sensor_wrench_world", stand_in="the lab's sensor conversion (conventions)"),
         ),
+        dataclasses.replace(
+            LAB07.part("ForceController"),
+            note=(
+                "Your core lab's ForceController (from your lab07 submission, next to this one) failed some of the "
+                "core lab's own checks or was not found, and this extension fell short on it, so it was graded "
+                "again on the reference ForceController (answering from the grader; your subclass keeps its own "
+                "methods and attributes), and the better of the two grades is the one given: a core-lab bug "
+                "costs core-lab points only."
+            ),
+            only_when_short=True,
+        ),
     ),
     criteria=(
         Criterion(
@@ -414,7 +428,7 @@ LAB07_EXTENSIONS = Assignment(
             loads=(*CORE_MODULES, "force_estimation"),
             checks="grader.checks.sensorless_force",
             selfcheck="forcelab.selfcheck.sensorless",
-            substitutable=("compute_jacobian", "sensor_wrench_world"),
+            substitutable=("compute_jacobian", "sensor_wrench_world", "ForceController"),
         ),
         Criterion(
             "multi_contact",
@@ -424,7 +438,7 @@ LAB07_EXTENSIONS = Assignment(
             loads=(*CORE_MODULES, "multi_contact"),
             checks="grader.checks.multi_contact",
             selfcheck="forcelab.selfcheck.multi_contact",
-            substitutable=("compute_jacobian", "sensor_wrench_world"),
+            substitutable=("compute_jacobian", "sensor_wrench_world", "ForceController"),
         ),
     ),
     builds_on=LAB07.name,

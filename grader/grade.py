@@ -101,16 +101,26 @@ def _missing_base_modules(
 
 
 def core_parts_failed(
-    submission: Submission, assignment: manifest.Assignment, isolated: bool = True, limits: Limits | None = None
+    submission: Submission,
+    assignment: manifest.Assignment,
+    isolated: bool = True,
+    limits: Limits | None = None,
+    when_short: bool = False,
 ) -> tuple[set[str], dict[str, CriterionResult]]:
     """The parts from the assignment it builds on (``builds_on``) that fail the checks deciding them there.
 
     Only the provider's checks that decide one of those parts run (``decides=``; for the core lab's
     compute_jacobian and sensor_wrench_world: queries at held states, no closed-loop run), on the
-    student's core code found with the submission; a part not found fails them. Returns the failed
-    parts and the providers' results (for the stand-in notes).
+    student's core code found with the submission; a part not found fails them. ``when_short``: the
+    parts decided only when a criterion falls short (``Part.only_when_short``: the ForceController, whose
+    checks are closed-loop runs) instead of the others. Returns the failed parts and the providers'
+    results (for the stand-in notes).
     """
-    borrowed = [part for part in assignment.parts if assignment.provider_assignment(part) is not assignment]
+    borrowed = [
+        part
+        for part in assignment.parts
+        if assignment.provider_assignment(part) is not assignment and part.only_when_short == when_short
+    ]
     failed: set[str] = set()
     results: dict[str, CriterionResult] = {}
     for provider in dict.fromkeys(part.provider for part in borrowed):
@@ -148,18 +158,15 @@ def _grade(submission, isolated, limits, progress, criteria) -> Grade:
     confinement = {}
     failed: set[str] = set()  # the parts that failed the checks deciding them, in the criteria graded so far
     deciders: dict[str, CriterionResult] = {}  # the results of the criteria that decided a part (for its note)
+    decided_when_short: list = []  # (failed parts, deciders) of the parts tried only when short, once decided
     if assignment.builds_on:  # the extensions: the student's core lab, and which of its parts fail
         submission = with_core_lab(submission)
         failed, deciders = core_parts_failed(submission, assignment, isolated, limits)
-    for name in criteria or assignment.criterion_names:
+
+    def graded(name: str, standing_in: list, known: dict):
         criterion = assignment.criterion(name)
-        standing_in = [
-            part for part in assignment.parts if part.name in criterion.substitutable and part.name in failed
-        ]
-        stand_in_notes = [_stand_in_note(part, {**deciders, **results}) for part in standing_in]
+        stand_in_notes = [_stand_in_note(part, known) for part in standing_in]
         notes = stand_in_notes + _missing_base_modules(submission, assignment, criterion) + list(submission.problems)
-        if progress:
-            progress("start", name)
         stand_ins = substitutes_for.for_parts({part.name for part in standing_in}, assignment)
         modules = submission.modules_for(criterion.loads)
         for part in standing_in:  # a core module not found at all: its stand-ins still go in it
@@ -169,10 +176,31 @@ def _grade(submission, isolated, limits, progress, criteria) -> Grade:
             sandbox.submission = submission
             checks = checks_of(name, assignment)
             result, failed_checks = run_criterion(name, criterion.points, checks, sandbox, notes)
-            confinement[name] = sandbox.confinement if isolated else "none (in-process)"
+            where = sandbox.confinement if isolated else "none (in-process)"
             if not_submitted(result):  # nothing of this criterion is there: nothing was stood in for
                 result.notes = [note for note in result.notes if note not in stand_in_notes]
             result.notes.extend(_borrowed_bug_notes(assignment, name, result, sandbox, results))
+        return result, failed_checks, where
+
+    for name in criteria or assignment.criterion_names:
+        criterion = assignment.criterion(name)
+        substitutable = [part for part in assignment.parts if part.name in criterion.substitutable]
+        standing_in = [part for part in substitutable if part.name in failed and not part.only_when_short]
+        if progress:
+            progress("start", name)
+        result, failed_checks, confinement[name] = graded(name, standing_in, {**deciders, **results})
+        when_short = [part for part in substitutable if part.only_when_short]
+        handed_in = assignment.module_graded_by(name) in submission.modules  # its own module, even if it failed
+        if when_short and handed_in and result.score < criterion.points - 1e-9:
+            if not decided_when_short:
+                decided_when_short.append(core_parts_failed(submission, assignment, isolated, limits, when_short=True))
+            failed_when_short, when_short_deciders = decided_when_short[0]
+            tried = [part for part in when_short if part.name in failed_when_short]
+            if tried:  # graded again on the stand-in; the better grade is kept
+                known = {**deciders, **when_short_deciders, **results}
+                again = graded(name, standing_in + tried, known)
+                if again[0].score > result.score:
+                    result, failed_checks, confinement[name] = again
         failed |= parts_failed(name, failed_checks, assignment)
         results[name] = result
         if progress:

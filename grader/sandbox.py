@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import dataclasses
+import functools
 import json
 import os
 import resource
@@ -247,9 +248,83 @@ def forked_student_processes():
             zygote.close()
 
 
-# The attributes the lab's API gives a ForceController: all a student's surface_following may read or set.
-FORCE_CONTROLLER_ATTRIBUTES = frozenset({"S_f", "S_p", "K_p", "D_p", "K_f", "K_i", "force_integral"})
+# What of the reference ForceController's state the student's process is not sent (it has its own, or the ids).
+NOT_SYNCED = frozenset({"model", "data", "ee_body_id", "sensor_id"})
 MAX_REFERENCE_CALLS_PER_STEP = 8  # a request may make this many remote calls per simulated step (+ 100)
+MAX_CALL_BACK_DEPTH = 4  # calls to the stand-in made from an override it called back, nested at most this deep
+MAX_SYNCED_ARRAY = 64  # [values] the largest array a stand-in attribute may become that was None (an approach point)
+
+
+class StudentCallbackFailed(RuntimeError):
+    """The student's override, called back from the reference stand-in, raised or returned nonsense."""
+
+
+class _StateSync:
+    """The reference ForceController's attributes as the student's process last had them, and what changed.
+
+    Which attributes: every plain value (arrays, numbers, flags, None, tuples) the reference sets in its
+    ``__init__`` except :data:`NOT_SYNCED`. What comes from the student's process must keep its type
+    (an array its shape), or the call is refused.
+    """
+
+    def __init__(self, controller):
+        self.names = tuple(name for name in vars(controller) if name not in NOT_SYNCED)
+        self.nullable = {name for name in self.names if getattr(controller, name) is None}  # e.g. an approach point
+        self.seen: dict = {}
+
+    def give(self, controller, everything: bool = False) -> dict:
+        changed = {}
+        for name in self.names:
+            value = getattr(controller, name, None)
+            if everything or name not in self.seen or not wire.same_value(value, self.seen[name]):
+                changed[name] = _plain_state(value)
+                self.seen[name] = wire.copied(value)
+        return changed
+
+    def take(self, controller, state) -> None:
+        if not state:
+            return
+        if not isinstance(state, dict):
+            raise TypeError("the stand-in ForceController's attributes came back unreadable")
+        for name, value in state.items():
+            if name not in self.names:
+                raise AttributeError(f"the stand-in ForceController has no attribute {name!r}")
+            current = getattr(controller, name)
+            coerced = None if value is None and name in self.nullable else _coerced(current, value, name)
+            setattr(controller, name, coerced)
+            self.seen[name] = wire.copied(coerced)
+
+
+def _plain_state(value):
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+def _coerced(current, value, name: str):
+    """``value`` from the student's process, as the type of the reference's ``current`` value of ``name``."""
+    try:
+        if isinstance(current, np.ndarray):
+            array = np.array(value, dtype=float)
+            if array.shape != current.shape:
+                raise ValueError(f"shape {array.shape}, not {current.shape}")
+            return array
+        if current is None:
+            array = np.array(value, dtype=float)
+            if array.size > MAX_SYNCED_ARRAY:
+                raise ValueError(f"{array.size} values")
+            return array
+        if isinstance(current, (bool, np.bool_)):
+            return bool(value)
+        if isinstance(current, (int, float, np.floating, np.integer)) and not isinstance(value, (str, bytes)):
+            return float(value) if isinstance(current, (float, np.floating)) else int(value)
+        if isinstance(current, tuple):
+            return tuple(float(v) for v in value)[:16]
+        if isinstance(current, str):
+            return str(value)[:64]
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"the stand-in ForceController's {name} was set to something unusable: {error}") from None
+    raise ValueError(f"the stand-in ForceController's {name} cannot be set from the student's process")
 
 
 class ReferenceService:
@@ -270,23 +345,29 @@ class ReferenceService:
             self._models[key] = scene.load_model(variant)
         return self._models[key]
 
-    def handle(self, call: dict, granted) -> object:
-        """Answer one call to a remote substitute; only a substitute the grader granted answers."""
+    def handle(self, call: dict, granted, back=None) -> object:
+        """Answer one call to a remote substitute; only a substitute the grader granted answers.
+
+        ``back(message) -> reply``: a call back into the student's process, for a method the
+        student's subclass of the stand-in overrides (None: nothing is called back).
+        """
         target = call.get("target")
         if target not in granted or not granted[target].get("remote"):
             raise PermissionError(f"no remote substitute {target!r} was granted to this submission")
         if target == "ForceController":
-            return self._force_controller(call)
+            return self._force_controller(call, back)
         raise ValueError(f"no remote substitute for {target!r}")
 
-    def _force_controller(self, call: dict):
+    def _force_controller(self, call: dict, back):
         if call["method"] == "__init__" or self._mirror is None:
             model, data = sim.start(self.episode)
             ids = scene.ids(model)
-            controller = reference.namespace()["ForceController"](model, data, ids["ee_body"], ids["force_sensor"])
-            self._mirror = [model, data, controller, None]
+            cls = reference.namespace()["ForceController"]
+            controller = cls(model, data, ids["ee_body"], ids["force_sensor"])
+            methods = tuple(name for name in dir(cls) if callable(getattr(cls, name)) and not name.startswith("__"))
+            self._mirror = [model, data, controller, None, _StateSync(controller), methods]
             self._saved = mujoco.MjData(model)  # the state before a speculative step (allocated once: MjData is costly)
-        model, data, controller, ahead = self._mirror
+        model, data, controller, ahead, sync, methods = self._mirror
         pending = np.asarray(call.get("pending_ctrl", np.zeros((0, model.nu))), dtype=float).reshape(-1, model.nu)
         if ahead is not None:  # the mirror was stepped ahead with the torques last returned
             saved, tau = ahead
@@ -300,26 +381,46 @@ class ReferenceService:
             mujoco.mj_step(model, data)
         method, args = call["method"], call.get("args", [])
         if method == "__init__":
-            return None
-        if method in ("__getattr__", "__setattr__") and str(args[0]) not in FORCE_CONTROLLER_ATTRIBUTES:
-            raise AttributeError(f"the stand-in ForceController has no attribute {args[0]!r}")
-        if method == "__getattr__":
-            return _plain(getattr(controller, str(args[0])))
-        if method == "__setattr__":
-            setattr(controller, str(args[0]), np.asarray(args[1], dtype=float) if args[1] is not None else None)
-            return None
-        if method not in ("compute_torques", "get_measured_force", "set_force_axis"):
+            return {"value": None, "state": sync.give(controller, everything=True), "methods": list(methods)}
+        sync.take(controller, call.get("state"))
+        if method not in methods:
             raise AttributeError(f"ForceController has no method {method!r}")
-        result = getattr(controller, method)(*args)
+        overrides = [name for name in call.get("overrides") or () if name in methods]
+        shadowed = {name: controller.__dict__.get(name) for name in overrides}  # a call made from a call back
+        for name in overrides:  # the reference's own calls of these go back to the student's subclass
+            setattr(controller, name, functools.partial(self._called_back, back, controller, sync, str(name)))
+        try:
+            result = getattr(type(controller), method)(controller, *args)
+        finally:
+            for name, previous in shadowed.items():
+                if previous is None:
+                    controller.__dict__.pop(name, None)
+                else:
+                    controller.__dict__[name] = previous
         if method != "compute_torques":
-            return _plain(result)
+            return {"value": _plain(result), "state": sync.give(controller)}
         tau = np.asarray(result, dtype=float)
         saved = self._saved
         mujoco.mj_copyData(saved, model, data)
         data.ctrl[:] = tau
         mujoco.mj_step(model, data)
         self._mirror[3] = (saved, tau)
-        return {"tau": tau, "force_after": np.asarray(controller.get_measured_force(), dtype=float)}
+        # the reading one step ahead, unless the student's subclass reads its force its own way
+        after = None if "get_measured_force" in overrides else np.asarray(controller.get_measured_force(), dtype=float)
+        return {"value": {"tau": tau, "force_after": after}, "state": sync.give(controller)}
+
+    @staticmethod
+    def _called_back(back, controller, sync: _StateSync, name: str, *args):
+        """The student's own ``name`` (its subclass overrides it), run in the student's process."""
+        if back is None:
+            raise StudentCallbackFailed(f"your {name} override cannot be called from here")
+        reply = back({"op": "callback", "method": name, "args": list(args), "state": sync.give(controller)})
+        if not isinstance(reply, dict) or "error" in reply:
+            error = reply.get("error") if isinstance(reply, dict) else "an unreadable reply"
+            raise StudentCallbackFailed(str(error)[:1500])
+        sync.take(controller, reply.get("state"))
+        value = reply.get("result")
+        return None if value is None else np.asarray(value, dtype=float)
 
 
 def _plain(value):
@@ -451,23 +552,14 @@ class Sandbox:
         if self._harness is not None:
             return self._direct(message)
         deadline = time.monotonic() + timeout
-        calls, call_limit = 0, MAX_REFERENCE_CALLS_PER_STEP * int(message.get("max_steps", 0)) + 100
+        calls = {"made": 0, "limit": MAX_REFERENCE_CALLS_PER_STEP * int(message.get("max_steps", 0)) + 100, "depth": 0}
         try:
             wire.send(self._request_fd, message, deadline)
             while True:
-                answer = wire.recv(self._response_fd, max(0.0, deadline - time.monotonic()))
-                if not isinstance(answer, dict):
-                    raise wire.WireError("the student's process sent something that is not a message")
+                answer = self._receive(deadline)
                 if answer.get("op") != "ref_call":
                     return answer
-                calls += 1
-                if calls > call_limit:
-                    raise wire.WireError(f"more than {call_limit} calls to the grader in one request")
-                try:
-                    reply = {"result": self.reference.handle(answer, self.substitutes)}
-                except Exception as error:  # noqa: BLE001
-                    reply = {"error": f"{type(error).__name__}: {error}"[:500]}
-                wire.send(self._request_fd, reply, deadline)
+                self._answer_reference_call(answer, calls, deadline)
         except wire.WireTimeout:
             memory = self._memory_note()
             self._kill()
@@ -475,6 +567,44 @@ class Sandbox:
         except (wire.WireError, OSError) as error:
             status = self._exit_status()
             raise WorkerCrashed(status or str(error)) from None
+
+    def _receive(self, deadline: float) -> dict:
+        answer = wire.recv(self._response_fd, max(0.0, deadline - time.monotonic()))
+        if not isinstance(answer, dict):
+            raise wire.WireError("the student's process sent something that is not a message")
+        return answer
+
+    def _answer_reference_call(self, call: dict, calls: dict, deadline: float) -> None:
+        """Answer one ``ref_call``; the reference may call back into the student's process meanwhile."""
+        calls["made"] += 1
+        if calls["made"] > calls["limit"]:
+            raise wire.WireError(f"more than {calls['limit']} calls to the grader in one request")
+
+        def back(callback: dict) -> dict:
+            wire.send(self._request_fd, callback, deadline)
+            while True:
+                reply = self._receive(deadline)
+                if reply.get("op") == "callback_result":
+                    return reply
+                if reply.get("op") != "ref_call":
+                    raise wire.WireError("the student's process answered a call back with something else")
+                if calls["depth"] >= MAX_CALL_BACK_DEPTH:  # refused: the student's override gets the error
+                    too_deep = "your overrides and the stand-in ForceController called each other more than "
+                    wire.send(self._request_fd, {"error": too_deep + f"{MAX_CALL_BACK_DEPTH} deep"}, deadline)
+                    continue
+                calls["depth"] += 1
+                try:
+                    self._answer_reference_call(reply, calls, deadline)  # the override called the stand-in itself
+                finally:
+                    calls["depth"] -= 1
+
+        try:
+            reply = {"result": self.reference.handle(call, self.substitutes, back)}
+        except (wire.WireError, OSError):
+            raise
+        except Exception as error:  # noqa: BLE001
+            reply = {"error": f"{type(error).__name__}: {error}"[:2000]}
+        wire.send(self._request_fd, reply, deadline)
 
     def _memory_note(self) -> str:
         """Where a slow process was also filling its memory, say so: it was on its way to the memory limit.
@@ -527,5 +657,5 @@ class _DirectChannel:
         self.reference_service = reference_service
         self.granted = granted  # the substitutes the grader granted: only these answer
 
-    def call_grader(self, message):
-        return self.reference_service.handle(message, self.granted)
+    def call_grader(self, message, on_callback=None):
+        return self.reference_service.handle(message, self.granted, on_callback)

@@ -4,7 +4,9 @@
 lab text's own four lines (public material), and it is called several times
 per control step, too often for a round trip to the grader. The reference
 ForceController is never sent: it runs here, answering remote calls
-(:class:`grader.sandbox.ReferenceService`). Which parts may stand in, for
+(:class:`grader.sandbox.ReferenceService`); a student's subclass of it (extensions
+09 and 10) runs in the student's process on top of the stand-in, which calls back
+for the methods the subclass overrides. Which parts may stand in, for
 which criteria, and where they are installed is the manifest's
 (:mod:`forcelab.manifest`, ``Assignment.parts``).
 """

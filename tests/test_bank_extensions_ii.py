@@ -20,9 +20,9 @@ from grader.sandbox import Sandbox
 
 POINTS = 25.0  # each extension
 LOSS_MIN = {  # [-] of the extension's points a bug must lose (measured: see the README's table)
-    "coriolis_dropped": 0.30,  # 8 of 25: the term vanishes at rest, only the in-motion check sees it
+    "coriolis_dropped": 0.60,  # the two in-motion checks, 15 of 25: the term vanishes at rest
     "integral_without_r": 0.60,
-    "jacobian_transpose_for_pinv": 0.50,
+    "jacobian_transpose_for_pinv": 0.60,
     "reads_the_sensor": 0.60,
     "reads_contact_forces": 0.40,
     "contact_frame_forces": 0.24,  # contact_forces' 5 and the history's 1 of 25: nothing else reads them

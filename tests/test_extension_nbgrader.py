@@ -73,7 +73,9 @@ def test_the_instructor_extensions_score_full_marks_and_the_blank_release_0(cour
 def test_a_submission_without_a_core_lab_is_told_that_the_extensions_import_it(course_root, graded):
     inst, blank = (_record(course_root, s)["grade"]["criteria"] for s in ("inst", "blank"))
     assert all(not inst[name]["notes"] for name in EXTENSION_CRITERIA), {n: inst[n]["notes"] for n in inst}
-    for name in ("sensorless_force", "multi_contact"):  # they import the core ForceController: no stand-in for it
+    # 09 and 10 import the core ForceController: their stubs score 0 on it and on its stand-in alike, so the first
+    # grade (whose note says the core lab was not found) is kept
+    for name in ("sensorless_force", "multi_contact"):
         assert any("force_controller.py, which was not found" in note for note in blank[name]["notes"]), blank[name]
     for name in ("admittance", "variable_impedance"):  # the core parts they need are stood in; the stubs score 0
         assert all(check["message"].startswith("not written yet") for check in blank[name]["checks"]), blank[name]

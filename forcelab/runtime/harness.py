@@ -56,9 +56,16 @@ class Channel:
     def reply(self, message) -> None:
         wire.send(self.response_fd, message)
 
-    def call_grader(self, message):
+    def call_grader(self, message, on_callback=None):
+        """Ask the grader's reference; while it answers, it may call back (``op: callback``) into ``on_callback``."""
         wire.send(self.response_fd, {"op": "ref_call", **message})
         answer = wire.recv(self.request_fd)
+        while isinstance(answer, dict) and answer.get("op") == "callback":
+            reply = on_callback(answer) if on_callback is not None else {"error": "nothing here to call back"}
+            wire.send(self.response_fd, {"op": "callback_result", **reply})
+            answer = wire.recv(self.request_fd)
+        if not isinstance(answer, dict):
+            raise RuntimeError("the grader's reference substitute sent an unreadable answer")
         if "error" in answer:
             raise RuntimeError(f"grader's reference substitute failed: {answer['error']}")
         return answer["result"]
@@ -427,43 +434,124 @@ def _borrowed(name: str, module: types.ModuleType) -> dict[str, str]:
     return dict(sorted(borrowed.items()))
 
 
+# The helper methods of the release's ForceController skeleton (notebook 04), besides its API: a subclass may
+# call them, as self.<helper>(...) or super().<helper>(...) (tests/test_stand_in_subclass.py checks the list).
+FORCE_CONTROLLER_HELPERS = ("_orientation_error", "_guarded_approach")
+
+
+class _StandInLink:
+    """The bookkeeping of one stand-in ForceController: which of its attributes are the reference's, as last
+    synced with the grader, which methods the reference has, and the torque commands already sent."""
+
+    def __init__(self):
+        self.names: tuple[str, ...] = ()  # the reference's attributes, kept in step with the grader's
+        self.seen: dict = {}  # their values as the grader last had them
+        self.methods: tuple[str, ...] = ()  # the reference ForceController's methods
+        self.sent = 0  # recorded steps already sent to the grader's mirror
+        self.ahead = None  # (step, torques, the reading one step ahead) from the last compute_torques
+
+    def outgoing(self, instance) -> dict:
+        """The reference's attributes this process changed since the grader last had them."""
+        changed = {}
+        for name in self.names:
+            if name in instance.__dict__ and not wire.same_value(instance.__dict__[name], self.seen.get(name)):
+                changed[name] = instance.__dict__[name]
+                self.seen[name] = wire.copied(instance.__dict__[name])
+        return changed
+
+    def incoming(self, instance, state, adopt: bool = False) -> None:
+        """Take the grader's changes (``adopt``: the reference's whole state, after ``__init__``)."""
+        if not isinstance(state, dict):
+            return
+        if adopt:
+            self.names = tuple(str(name) for name in state)
+        for name, value in state.items():
+            if name in self.names:
+                instance.__dict__[name] = value
+                self.seen[name] = wire.copied(value)
+
+    def overrides(self, cls) -> list[str]:
+        """The reference's methods that ``cls`` (a subclass of the stand-in) defines itself."""
+        own = []
+        for name in self.methods:
+            for klass in cls.__mro__:
+                if name in vars(klass):
+                    if "_is_force_controller_stand_in" not in vars(klass):
+                        own.append(name)
+                    break
+        return own
+
+
 def make_remote_force_controller(harness: Harness):
-    """A ForceController whose every call is answered by the grader's reference, on the grader's mirror."""
+    """A ForceController whose methods the grader's reference answers, on the grader's mirror of the episode.
+
+    Its attributes live in this process, as on any object: the reference's (the skeleton's gains, selection
+    matrices, integral and approach state) are copied here by ``__init__`` and kept in step with the
+    reference's, both ways, at every call (only what changed travels). A subclass (notebooks 09 and 10
+    subclass the student's ForceController) keeps its own attributes here, and a method of the reference
+    that it overrides is the one the reference calls too: the grader calls back into this process for it.
+    """
 
     class RemoteForceController:
-        _local = ("model", "data", "ee_body_id", "sensor_id", "_sent", "_ahead")
+        _is_force_controller_stand_in = True
 
         def __init__(self, model, data, ee_body_id, sensor_id):
-            object.__setattr__(self, "model", model)
-            object.__setattr__(self, "data", data)
-            object.__setattr__(self, "ee_body_id", ee_body_id)
-            object.__setattr__(self, "sensor_id", sensor_id)
-            object.__setattr__(self, "_sent", 0)
-            self._call("__init__")
+            self.model = model
+            self.data = data
+            self.ee_body_id = ee_body_id
+            self.sensor_id = sensor_id
+            self.__link = _StandInLink()
+            self.__ask("__init__")
 
-        def _call(self, method, *args):
+        def __ask(self, method, *args):
+            link = self.__link
             recorder = harness.recorder
             steps = recorder.steps if recorder is not None else 0
-            stepped = recorder.requested[self._sent : steps] if recorder is not None else []
+            stepped = recorder.requested[link.sent : steps] if recorder is not None else []
             pending = np.array(stepped).reshape(-1, self.model.nu)
-            object.__setattr__(self, "_sent", steps)
-            result = harness.channel.call_grader(
-                {"target": "ForceController", "method": method, "args": list(args), "pending_ctrl": pending}
-            )
-            return result
+            link.sent = steps
+            message = {
+                "target": "ForceController",
+                "method": method,
+                "args": list(args),
+                "pending_ctrl": pending,
+                "state": link.outgoing(self),
+                "overrides": link.overrides(type(self)),
+            }
+            answer = harness.channel.call_grader(message, on_callback=self.__answer_call_back)
+            if not isinstance(answer, dict):
+                raise RuntimeError("the grader's reference substitute sent an unreadable answer")
+            if method == "__init__":
+                link.methods = tuple(str(name) for name in answer.get("methods") or ())
+            link.incoming(self, answer.get("state"), adopt=method == "__init__")
+            return answer.get("value")
+
+        def __answer_call_back(self, message) -> dict:
+            """The grader's reference calls a method this object's class overrides: run it here."""
+            link = self.__link
+            name = str(message.get("method"))
+            try:
+                link.incoming(self, message.get("state"))
+                value = getattr(self, name)(*(message.get("args") or []))
+                if value is not None:
+                    value = as_float_array(value, f"{type(self).__name__}.{name}()")
+                return {"result": value, "state": link.outgoing(self)}
+            except BaseException as error:  # noqa: BLE001 - the student's override: reported, never fatal here
+                return {"error": f"your {type(self).__name__}.{name}: {student_traceback(error, harness.student_dir)}"}
 
         def compute_torques(self, x_des, quat_des, F_des, dt=0.002, *extra_args, **extra_kwargs):
             """The lab's signature; anything the student's code adds is accepted, ignored and named in a note."""
             args = [np.asarray(x_des, float), np.asarray(quat_des, float), np.asarray(F_des, float), float(dt)]
-            self._extras("compute_torques", extra_args, extra_kwargs)
-            answer = self._call("compute_torques", *args)
+            self.__note_extras("compute_torques", extra_args, extra_kwargs)
+            answer = self.__ask("compute_torques", *args)
             # The grader also sends the reading one step ahead, assuming ctrl = these torques:
             # it saves a round trip for the usual `ctrl = tau; mj_step; get_measured_force()`.
             tau = np.array(answer["tau"], dtype=float)
-            object.__setattr__(self, "_ahead", (self._sent + 1, tau, np.array(answer["force_after"], dtype=float)))
+            after = answer.get("force_after")
+            self.__link.ahead = None if after is None else (self.__link.sent + 1, tau, np.array(after, dtype=float))
             return tau
 
-        def _extras(self, method, extra_args, extra_kwargs):
+        def __note_extras(self, method, extra_args, extra_kwargs):
             names = [f"{len(extra_args)} extra positional argument(s)"] if extra_args else []
             names += sorted(str(key) for key in extra_kwargs)
             if names:
@@ -471,31 +559,38 @@ def make_remote_force_controller(harness: Harness):
                 seen.update(names)
 
         def get_measured_force(self, *extra_args, **extra_kwargs):
-            self._extras("get_measured_force", extra_args, extra_kwargs)
-            ahead = self.__dict__.get("_ahead")
+            self.__note_extras("get_measured_force", extra_args, extra_kwargs)
+            link = self.__link
+            ahead = link.ahead
             steps = harness.recorder.steps if harness.recorder is not None else 0
             last = harness.recorder.requested[steps - 1] if steps else None
-            if ahead is not None and steps == ahead[0] == self._sent + 1 and np.array_equal(last, ahead[1]):
+            if ahead is not None and steps == ahead[0] == link.sent + 1 and np.array_equal(last, ahead[1]):
                 return ahead[2].copy()  # that step stays pending: the grader's mirror already took it
-            return np.array(self._call("get_measured_force"), dtype=float)
+            return np.array(self.__ask("get_measured_force"), dtype=float)
 
         def set_force_axis(self, axis="z", *extra_args, **extra_kwargs):
-            self._extras("set_force_axis", extra_args, extra_kwargs)
-            self._call("set_force_axis", str(axis))
+            self.__note_extras("set_force_axis", extra_args, extra_kwargs)
+            self.__ask("set_force_axis", str(axis))
 
         def __getattr__(self, name):
-            if name.startswith("__"):
-                raise AttributeError(name)
-            return self._call("__getattr__", name)
+            """The reference's other methods (the skeleton's helpers), answered by the grader."""
+            link = self.__dict__.get("_RemoteForceController__link")
+            if name.startswith("__") or link is None or name not in link.methods:
+                raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
-        def __setattr__(self, name, value):
-            if name in self._local:
-                object.__setattr__(self, name, value)
-            else:
-                self._call("__setattr__", name, value)
+            return forwarder(name).__get__(self)
 
+    def forwarder(name):
+        def method(self, *args, **kwargs):
+            self._RemoteForceController__note_extras(name, (), kwargs)
+            return self._RemoteForceController__ask(name, *args)
+
+        return method
+
+    for name in FORCE_CONTROLLER_HELPERS:  # defined on the class, so that super().<helper>(...) finds them
+        setattr(RemoteForceController, name, forwarder(name))
     RemoteForceController.__name__ = RemoteForceController.__qualname__ = "ForceController"
-    for method in ("__init__", "compute_torques", "get_measured_force", "set_force_axis"):
+    for method in ("__init__", "compute_torques", "get_measured_force", "set_force_axis", *FORCE_CONTROLLER_HELPERS):
         getattr(RemoteForceController, method).__qualname__ = f"ForceController.{method}"
     return RemoteForceController
 

@@ -113,3 +113,20 @@ def recv(fd: int, timeout: float | None = None):
     if size > MAX_MESSAGE_BYTES:
         raise WireError(f"message of {size} bytes refused")
     return decode(_read_exactly(fd, size, deadline))
+
+
+def same_value(a, b) -> bool:
+    """Whether two attribute values are the same, arrays by shape and content (what need not travel again)."""
+    if a is b:
+        return True
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape and np.array_equal(a, b)
+    try:
+        return type(a) is type(b) and bool(a == b)
+    except Exception:  # noqa: BLE001 - an object whose == misbehaves is simply sent again
+        return False
+
+
+def copied(value):
+    """``value``, an array copied (what was sent, kept apart from what its owner changes in place next)."""
+    return value.copy() if isinstance(value, np.ndarray) else value

@@ -23,12 +23,20 @@ benchmarks/extensions_estimation_contact.py):
 * the time constant within 25 % of 1 / K_O at K_O = 50 and 20 1/s [19.1 ms, 46.8 ms:
   the discrete filter's pole]; without +r the estimate integrates (118 ms fit);
 * noise below NOISE_LIMIT = 0.15 N std with 0.05 N·m of current noise per joint [0.05 N];
-* while the arm swings (tip up to 0.7 m/s) the estimate stays within 1.0 N of the truth,
-  without and with a hand's push [0.19 N, 0.33 N; leaving the joints' modelled viscous
-  damping out of τ, as the bare formula invites, gives 0.70 N, 0.90 N]; dropping Cᵀq̇
-  (qfrc_bias used as gravity alone) reads 2.9 N with nothing touching: it only shows in motion;
+* while the arm swings (tip up to 0.7 m/s) the estimate stays within MOTION_TOLERANCE = 1.5 N
+  of the truth, without and with a hand's push [0.19 N, 0.33 N; leaving the joints' modelled
+  viscous damping out of τ, as the bare formula invites, gives 0.70 N, 0.90 N]; dropping Cᵀq̇
+  (qfrc_bias used as gravity alone) reads 2.4 N with nothing touching, 2.6 N pushed: it only
+  shows in motion (1.5 N is near the geometric mean of 0.90 and 2.4 N);
 * sensorless regulation to 10 N within 0.3 N over the last second [0.011 N], contact
   kept, first-contact peak below 4x the set-point [15 N].
+
+The points (25): the static estimates 2 + 2, the time constant 2, the noise 1, the swing
+with nothing touching 5, the swing with a hand's push 10, the sensorless regulation 3. The
+estimate in motion carries most of them because that is what the momentum observer is for
+(at rest τ - g alone would do) and what needs every part of it; a bug costs the checks that
+see it: Cᵀq̇ dropped only the two in motion (15, 60 %), the Jacobian transpose every one
+with a force to map (62 %), the integral without +r all but the free swing (76 %).
 """
 
 from __future__ import annotations
@@ -42,7 +50,7 @@ CHECKS: list = []
 STATIC_TOLERANCE = 0.25  # [N]
 TIME_CONSTANT_TOLERANCE = 0.25  # [-] of 1 / K_O
 NOISE_LIMIT = 0.15  # [N]
-MOTION_TOLERANCE = 1.0  # [N]
+MOTION_TOLERANCE = 1.5  # [N]
 REGULATION_TOLERANCE = 0.3  # [N]
 PEAK_LIMIT = 4.0  # [-] of the set-point
 KEPT_MIN = 0.99  # [-]
@@ -66,7 +74,7 @@ def _vector(values) -> str:
     return "[" + ", ".join(f"{v:.2f}" for v in values) + "] N"
 
 
-@check("static estimate pressing on the table", 3, CHECKS)
+@check("static estimate pressing on the table", 2, CHECKS)
 def static_press(ctx) -> Outcome:
     run = _observer(ctx, ec.ObserverRun(motion="press", duration=1.5))
     f = run.figures
@@ -80,7 +88,7 @@ def static_press(ctx) -> Outcome:
     )
 
 
-@check("static estimate under a hand's push (no contact)", 4, CHECKS)
+@check("static estimate under a hand's push (no contact)", 2, CHECKS)
 def hand_push(ctx) -> Outcome:
     parts, passed = [], 0
     for push, gain in HAND_PUSHES:
@@ -100,7 +108,7 @@ def hand_push(ctx) -> Outcome:
     return Outcome(passed / len(HAND_PUSHES), "; ".join(parts) + f"; ±{STATIC_TOLERANCE:g} N allowed{hint}")
 
 
-@check("the estimate follows a force step with time constant 1/K_O", 3, CHECKS)
+@check("the estimate follows a force step with time constant 1/K_O", 2, CHECKS)
 def time_constant(ctx) -> Outcome:
     parts, passed = [], 0
     for push, gain in HAND_PUSHES:
@@ -118,7 +126,7 @@ def time_constant(ctx) -> Outcome:
     )
 
 
-@check("estimate noise with noisy motor currents", 2, CHECKS)
+@check("estimate noise with noisy motor currents", 1, CHECKS)
 def noise(ctx) -> Outcome:
     f = _observer(ctx, ec.ObserverRun(motion="press", duration=1.5)).figures
     ok = f["noise_std"] <= NOISE_LIMIT
@@ -129,26 +137,46 @@ def noise(ctx) -> Outcome:
     )
 
 
-@check("the estimate while the arm moves", 8, CHECKS)
-def in_motion(ctx) -> Outcome:
-    free = _observer(ctx, ec.ObserverRun(motion="swing", duration=2.0), keep="swing").figures
-    pushed = _observer(ctx, ec.ObserverRun(motion="swing", push=SWING_PUSH, duration=2.0)).figures
-    ok_free = free["moving_error"] <= MOTION_TOLERANCE
-    ok_pushed = pushed["moving_error"] <= MOTION_TOLERANCE
-    hint = (
-        ""
-        if ok_free and ok_pushed
-        else " (in motion the Coriolis terms matter: τ + Cᵀq̇ - g = τ + Ṁq̇ - qfrc_bias, not τ - qfrc_bias)"
-    )
+MOTION_HINT = " (in motion the Coriolis terms matter: τ + Cᵀq̇ - g = τ + Ṁq̇ - qfrc_bias, not τ - qfrc_bias)"
+
+
+@check("no force read while the arm swings with nothing touching it", 5, CHECKS)
+def in_motion_free(ctx) -> Outcome:
+    """The arm swung by the lab's holder (tip up to 0.7 m/s), nothing touching: the estimate stays near 0.
+
+    This exercises the model in motion (M, Ṁq̇ or Cᵀq̇, g) and nothing else. Valid: every member of the
+    module's family [0.19 N; 0.70 N without the joint damping in τ]. Rejected: Cᵀq̇ dropped [2.4 N], the
+    sensor or a constant [4.4 N].
+    """
+    f = _observer(ctx, ec.ObserverRun(motion="swing", duration=2.0), keep="swing").figures
+    ok = f["moving_error"] <= MOTION_TOLERANCE
     return Outcome(
-        0.5 * ok_free + 0.5 * ok_pushed,
+        float(ok),
         f"while the holder swung the arm (tip up to 0.7 m/s) with nothing touching it, your estimate reached "
-        f"{fmt(free['moving_error'], 'N')} of error; with a hand pushing {_vector(SWING_PUSH)}, "
-        f"{fmt(pushed['moving_error'], 'N')}; ±{MOTION_TOLERANCE:g} N allowed{hint}",
+        f"{fmt(f['moving_error'], 'N')} (±{MOTION_TOLERANCE:g} N allowed){'' if ok else MOTION_HINT}",
     )
 
 
-@check("sensorless force regulation at 10 N (F/T sensor off)", 5, CHECKS)
+@check("a hand's push estimated while the arm swings", 10, CHECKS)
+def in_motion_pushed(ctx) -> Outcome:
+    """The same swing with a hand pushing the tip (:data:`SWING_PUSH`): the estimate follows the push.
+
+    The observer's whole job, every part of it at once: the model in motion, the +r filter and the map
+    to a tip wrench. Valid: the module's family [0.33 N; 0.90 N without the joint damping]. Rejected:
+    Cᵀq̇ dropped [2.6 N], the Jacobian transpose where pinv(Jᵀ) belongs [4.5 N], the integral
+    without +r [hundreds of N], contact forces as the estimate [8 N: the hand is no contact].
+    """
+    f = _observer(ctx, ec.ObserverRun(motion="swing", push=SWING_PUSH, duration=2.0)).figures
+    ok = f["moving_error"] <= MOTION_TOLERANCE
+    return Outcome(
+        float(ok),
+        f"while the holder swung the arm (tip up to 0.7 m/s) and a hand pushed the tip with {_vector(SWING_PUSH)}, "
+        f"your estimate was off by up to {fmt(f['moving_error'], 'N')} (±{MOTION_TOLERANCE:g} N allowed)"
+        f"{'' if ok else MOTION_HINT + '; -pinv(Jᵀ) r is the tip wrench'}",
+    )
+
+
+@check("sensorless force regulation at 10 N (F/T sensor off)", 3, CHECKS)
 def regulation(ctx) -> Outcome:
     ctx.require("SensorlessForceController", "run_sensorless_force_control")
     run = ctx.run(ec.SensorlessPress(variant=HIDDEN_TABLE), keep="regulation")
