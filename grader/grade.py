@@ -4,9 +4,13 @@ A criterion's score depends only on the student's code for that criterion.
 Where its checks need another part (impedance and force control need a
 Jacobian; surface following needs a ForceController) and the student's part
 failed the checks that decide it, the grader puts a stand-in in its place and
-says so in that criterion's notes. What each criterion loads and which parts
-may stand in are the manifest's (:mod:`forcelab.manifest`); which checks
-decide a part is said by the checks (``decides=``).
+says so in that criterion's notes. A part whose deciding checks are
+closed-loop runs and which a criterion's code subclasses (the core
+ForceController, for extensions 09 and 10: ``Part.only_when_short``) is decided
+only when that criterion falls short on the student's own part, and the grade
+on its stand-in is kept only when it is higher. What each criterion loads and
+which parts may stand in are the manifest's (:mod:`forcelab.manifest`); which
+checks decide a part is said by the checks (``decides=``).
 """
 
 from __future__ import annotations
