@@ -162,7 +162,7 @@ def _grade(submission, isolated, limits, progress, criteria) -> Grade:
     confinement = {}
     failed: set[str] = set()  # the parts that failed the checks deciding them, in the criteria graded so far
     deciders: dict[str, CriterionResult] = {}  # the results of the criteria that decided a part (for its note)
-    decided_when_short: list = []  # (failed parts, deciders) of the parts tried only when short, once decided
+    decided_when_short = None  # (failed parts, deciders) of the parts tried only when short, once decided
     if assignment.builds_on:  # the extensions: the student's core lab, and which of its parts fail
         submission = with_core_lab(submission)
         failed, deciders = core_parts_failed(submission, assignment, isolated, limits)
@@ -196,9 +196,9 @@ def _grade(submission, isolated, limits, progress, criteria) -> Grade:
         when_short = [part for part in substitutable if part.only_when_short]
         handed_in = assignment.module_graded_by(name) in submission.modules  # its own module, even if it failed
         if when_short and handed_in and result.score < criterion.points - 1e-9:
-            if not decided_when_short:
-                decided_when_short.append(core_parts_failed(submission, assignment, isolated, limits, when_short=True))
-            failed_when_short, when_short_deciders = decided_when_short[0]
+            if decided_when_short is None:
+                decided_when_short = core_parts_failed(submission, assignment, isolated, limits, when_short=True)
+            failed_when_short, when_short_deciders = decided_when_short
             tried = [part for part in when_short if part.name in failed_when_short]
             if tried:  # graded again on the stand-in; the better grade is kept
                 known = {**deciders, **when_short_deciders, **results}

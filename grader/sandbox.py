@@ -270,16 +270,11 @@ class _StateSync:
     def __init__(self, controller):
         self.names = tuple(name for name in vars(controller) if name not in NOT_SYNCED)
         self.nullable = {name for name in self.names if getattr(controller, name) is None}  # e.g. an approach point
-        self.seen: dict = {}
+        self.seen = wire.SeenValues()
 
-    def give(self, controller, everything: bool = False) -> dict:
-        changed = {}
-        for name in self.names:
-            value = getattr(controller, name, None)
-            if everything or name not in self.seen or not wire.same_value(value, self.seen[name]):
-                changed[name] = _plain_state(value)
-                self.seen[name] = wire.copied(value)
-        return changed
+    def give(self, controller) -> dict:
+        """The attributes the student's process does not have as they are now (all of them, the first time)."""
+        return self.seen.changed({name: getattr(controller, name, None) for name in self.names})
 
     def take(self, controller, state) -> None:
         if not state:
@@ -292,13 +287,7 @@ class _StateSync:
             current = getattr(controller, name)
             coerced = None if value is None and name in self.nullable else _coerced(current, value, name)
             setattr(controller, name, coerced)
-            self.seen[name] = wire.copied(coerced)
-
-
-def _plain_state(value):
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    return value
+            self.seen.note(name, coerced)
 
 
 def _coerced(current, value, name: str):
@@ -333,7 +322,9 @@ class ReferenceService:
     def __init__(self):
         self._models: dict[str, mujoco.MjModel] = {}
         self.episode: sim.Episode | None = None
-        self._mirror = None  # (model, data, reference controller) of the current experiment
+        self._mirror = None  # [model, data, reference controller, speculative step] of the current experiment
+        self._sync: _StateSync | None = None  # the reference controller's attributes, as the student's process has them
+        self._methods: tuple[str, ...] = ()  # the reference ForceController's methods
 
     def begin_experiment(self, spec: dict | None) -> None:
         self.episode = experiments.make(spec).episode if spec else None
@@ -364,10 +355,12 @@ class ReferenceService:
             ids = scene.ids(model)
             cls = reference.namespace()["ForceController"]
             controller = cls(model, data, ids["ee_body"], ids["force_sensor"])
-            methods = tuple(name for name in dir(cls) if callable(getattr(cls, name)) and not name.startswith("__"))
-            self._mirror = [model, data, controller, None, _StateSync(controller), methods]
+            self._methods = tuple(n for n in dir(cls) if callable(getattr(cls, n)) and not n.startswith("__"))
+            self._mirror = [model, data, controller, None]
+            self._sync = _StateSync(controller)
             self._saved = mujoco.MjData(model)  # the state before a speculative step (allocated once: MjData is costly)
-        model, data, controller, ahead, sync, methods = self._mirror
+        model, data, controller, ahead = self._mirror
+        sync, methods = self._sync, self._methods
         pending = np.asarray(call.get("pending_ctrl", np.zeros((0, model.nu))), dtype=float).reshape(-1, model.nu)
         if ahead is not None:  # the mirror was stepped ahead with the torques last returned
             saved, tau = ahead
@@ -381,7 +374,7 @@ class ReferenceService:
             mujoco.mj_step(model, data)
         method, args = call["method"], call.get("args", [])
         if method == "__init__":
-            return {"value": None, "state": sync.give(controller, everything=True), "methods": list(methods)}
+            return {"value": None, "state": sync.give(controller), "methods": list(methods)}
         sync.take(controller, call.get("state"))
         if method not in methods:
             raise AttributeError(f"ForceController has no method {method!r}")

@@ -17,7 +17,6 @@ import ast
 import shutil
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import pytest
 from bank import extensions_ii
@@ -67,24 +66,13 @@ def probe(model, data):
 """.replace("PRESSED", repr(PRESSED.tolist())).replace("INTEGRAL_START", repr(INTEGRAL_START))
 
 
-def _home_state(model):
-    """The state the student's process queries at (``Harness._state`` at the home keyframe)."""
-    data = mujoco.MjData(model)
-    scene.reset_home(model, data)
-    data.qpos[:] = model.key(scene.HOME_KEY).qpos
-    data.qvel[:] = 0.0
-    mujoco.mj_forward(model, data)
-    lo, hi = model.actuator_ctrlrange.T
-    data.ctrl[:] = np.clip(data.qfrc_bias, lo, hi)
-    mujoco.mj_forward(model, data)
-    return data
-
-
-def _probe_on_the_reference() -> np.ndarray:
+def _probe_on_the_reference(workdir: Path) -> np.ndarray:
+    """The probe on the reference ForceController itself, at the state the student's process queries at."""
     namespace = {"ForceController": reference.namespace()["ForceController"]}
     exec(PROBE.replace("from force_controller import ForceController\n", ""), namespace)  # noqa: S102
     model = scene.load_model(None)
-    return namespace["probe"](model, _home_state(model))
+    home = harness.Harness(str(workdir), None)._state(model, model.key(scene.HOME_KEY).qpos)
+    return namespace["probe"](model, home)
 
 
 def test_the_stand_in_offers_every_helper_of_the_release_skeleton():
@@ -94,13 +82,13 @@ def test_the_stand_in_offers_every_helper_of_the_release_skeleton():
     assert set(harness.FORCE_CONTROLLER_HELPERS) == methods - API
 
 
-def test_a_subclass_of_the_stand_in_computes_the_torques_the_same_subclass_of_the_reference_does():
+def test_a_subclass_of_the_stand_in_computes_the_torques_the_same_subclass_of_the_reference_does(tmp_path):
     stand_in = substitutes_for.for_parts({"ForceController"}, EXTENSIONS)
     with Sandbox({"force_estimation": [PROBE]}, stand_in) as sandbox:
         answer = sandbox.request({"op": "call", "function": "probe", "items": [{"args": []}]}, timeout=30.0)
     result = answer["results"][0]
     assert "value" in result, result
-    on_stand_in, on_reference = np.asarray(result["value"]), _probe_on_the_reference()
+    on_stand_in, on_reference = np.asarray(result["value"]), _probe_on_the_reference(tmp_path)
     tau_stand_in, tau_reference = on_stand_in[:-2], on_reference[:-2]
     assert np.allclose(tau_stand_in, tau_reference, atol=1e-9), (tau_stand_in, tau_reference)
     readings, integral = on_stand_in[-2:]

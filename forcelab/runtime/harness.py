@@ -445,19 +445,15 @@ class _StandInLink:
 
     def __init__(self):
         self.names: tuple[str, ...] = ()  # the reference's attributes, kept in step with the grader's
-        self.seen: dict = {}  # their values as the grader last had them
+        self.seen = wire.SeenValues()  # their values as the grader last had them
         self.methods: tuple[str, ...] = ()  # the reference ForceController's methods
+        self._overrides: dict[type, list[str]] = {}  # class -> the reference's methods it defines itself
         self.sent = 0  # recorded steps already sent to the grader's mirror
         self.ahead = None  # (step, torques, the reading one step ahead) from the last compute_torques
 
     def outgoing(self, instance) -> dict:
         """The reference's attributes this process changed since the grader last had them."""
-        changed = {}
-        for name in self.names:
-            if name in instance.__dict__ and not wire.same_value(instance.__dict__[name], self.seen.get(name)):
-                changed[name] = instance.__dict__[name]
-                self.seen[name] = wire.copied(instance.__dict__[name])
-        return changed
+        return self.seen.changed({name: instance.__dict__[name] for name in self.names if name in instance.__dict__})
 
     def incoming(self, instance, state, adopt: bool = False) -> None:
         """Take the grader's changes (``adopt``: the reference's whole state, after ``__init__``)."""
@@ -468,18 +464,22 @@ class _StandInLink:
         for name, value in state.items():
             if name in self.names:
                 instance.__dict__[name] = value
-                self.seen[name] = wire.copied(value)
+                self.seen.note(name, value)
 
     def overrides(self, cls) -> list[str]:
-        """The reference's methods that ``cls`` (a subclass of the stand-in) defines itself."""
-        own = []
-        for name in self.methods:
-            for klass in cls.__mro__:
-                if name in vars(klass):
-                    if "_is_force_controller_stand_in" not in vars(klass):
-                        own.append(name)
-                    break
-        return own
+        """The reference's methods that ``cls`` (a subclass of the stand-in) defines itself (found once a class)."""
+        if not self.methods:  # before __init__'s answer: nothing is known to override yet (and nothing cached)
+            return []
+        if cls not in self._overrides:
+            own = []
+            for name in self.methods:
+                for klass in cls.__mro__:
+                    if name in vars(klass):
+                        if "_is_force_controller_stand_in" not in vars(klass):
+                            own.append(name)
+                        break
+            self._overrides[cls] = own
+        return self._overrides[cls]
 
 
 def make_remote_force_controller(harness: Harness):

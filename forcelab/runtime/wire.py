@@ -115,8 +115,31 @@ def recv(fd: int, timeout: float | None = None):
     return decode(_read_exactly(fd, size, deadline))
 
 
-def same_value(a, b) -> bool:
-    """Whether two attribute values are the same, arrays by shape and content (what need not travel again)."""
+class SeenValues:
+    """Attribute values as the other side of the pipe last had them: what changed since is what travels.
+
+    Both sides of a stand-in ForceController keep one (the student's process, the grader's reference),
+    so that only the attributes one side changed are sent to the other.
+    """
+
+    def __init__(self):
+        self._seen: dict = {}
+
+    def changed(self, values: dict) -> dict:
+        """The entries of ``values`` new or different since last seen; they count as seen from now on."""
+        out = {}
+        for name, value in values.items():
+            if name not in self._seen or not _same_value(value, self._seen[name]):
+                out[name] = value
+                self.note(name, value)
+        return out
+
+    def note(self, name: str, value) -> None:
+        """``value`` of ``name`` is what the other side has now (an array copied: its owner may change it)."""
+        self._seen[name] = value.copy() if isinstance(value, np.ndarray) else value
+
+
+def _same_value(a, b) -> bool:
     if a is b:
         return True
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
@@ -125,8 +148,3 @@ def same_value(a, b) -> bool:
         return type(a) is type(b) and bool(a == b)
     except Exception:  # noqa: BLE001 - an object whose == misbehaves is simply sent again
         return False
-
-
-def copied(value):
-    """``value``, an array copied (what was sent, kept apart from what its owner changes in place next)."""
-    return value.copy() if isinstance(value, np.ndarray) else value
